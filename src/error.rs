@@ -1,0 +1,146 @@
+//! One error type for the whole engine. Library code never panics on user input:
+//! every bad parameter becomes an [`Error`] that names the parameter and its allowed range.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in mpmcd.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A user-supplied parameter is outside its allowed range.
+    #[error("parameter `{name}` = {value} is out of range: {allowed}")]
+    OutOfRange {
+        name: String,
+        value: String,
+        allowed: String,
+    },
+    /// A parameter map had a key the builder does not know.
+    #[error("unknown key `{key}` in {context}; allowed keys: {allowed}")]
+    UnknownKey {
+        key: String,
+        context: String,
+        allowed: String,
+    },
+    /// A parameter has the wrong type or shape.
+    #[error("parameter `{name}`: {message}")]
+    BadParameter { name: String, message: String },
+    /// The scene cannot be simulated as described.
+    #[error("invalid scene: {0}")]
+    Scene(String),
+    /// A body's iteration matrix could not be factorised (not positive definite).
+    #[error("step {step}: factorisation of body {body} failed: {message}")]
+    Factorization {
+        step: u64,
+        body: usize,
+        message: String,
+    },
+    /// Newton or contact iterations did not converge and no retry was possible.
+    #[error("step {step}: {solver} did not converge after {iterations} iterations (residual {residual:.3e}, tolerance {tolerance:.1e})")]
+    NotConverged {
+        step: u64,
+        solver: String,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
+    /// A NaN or infinity appeared; the run stops with the place named.
+    #[error("step {step}, stage {stage}: non-finite {field} at body {body}, point {point}")]
+    NonFinite {
+        step: u64,
+        stage: String,
+        field: String,
+        body: usize,
+        point: usize,
+    },
+    /// A callback (wall motion, measure, script function) failed.
+    #[error("{0}")]
+    Callback(String),
+    /// Writing or reading output failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Anything from serialisation (RON, VTK).
+    #[error("{0}")]
+    Format(String),
+    /// The run was interrupted by the user (Ctrl-C).
+    #[error("interrupted at step {step}")]
+    Interrupted { step: u64 },
+}
+
+/// Result alias used throughout the engine.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// Shorthand for an out-of-range parameter.
+    pub fn range(name: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
+        Error::OutOfRange {
+            name: name.to_string(),
+            value: value.to_string(),
+            allowed: allowed.to_string(),
+        }
+    }
+
+    /// Shorthand for an I/O error with the path it concerns.
+    pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().display().to_string(),
+            source,
+        }
+    }
+}
+
+/// Checks that `value` lies in the open or closed interval described, returning a
+/// clear [`Error::OutOfRange`] otherwise. `lo`/`hi` are `None` for an unbounded side.
+pub fn check_range(
+    name: &str,
+    value: f64,
+    lo: Option<(f64, bool)>,
+    hi: Option<(f64, bool)>,
+    unit: &str,
+) -> Result<f64> {
+    let ok_lo = match lo {
+        None => true,
+        Some((l, incl)) => {
+            if incl {
+                value >= l
+            } else {
+                value > l
+            }
+        }
+    };
+    let ok_hi = match hi {
+        None => true,
+        Some((h, incl)) => {
+            if incl {
+                value <= h
+            } else {
+                value < h
+            }
+        }
+    };
+    if value.is_finite() && ok_lo && ok_hi {
+        return Ok(value);
+    }
+    let lo_s = match lo {
+        None => "(-inf".to_string(),
+        Some((l, true)) => format!("[{l}"),
+        Some((l, false)) => format!("({l}"),
+    };
+    let hi_s = match hi {
+        None => "inf)".to_string(),
+        Some((h, true)) => format!("{h}]"),
+        Some((h, false)) => format!("{h})"),
+    };
+    let unit = if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    };
+    Err(Error::range(
+        name,
+        value,
+        &format!("allowed {lo_s}, {hi_s}{unit}"),
+    ))
+}

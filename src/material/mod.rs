@@ -1,0 +1,82 @@
+//! Constitutive models of the particles (SI units: Pa, kg/m³).
+//!
+//! Every model is incremental and plane strain: given the state at the start of a step and
+//! a strain increment Δε (in-plane, ε_zz increment = 0), it returns the new state and the
+//! consistent (algorithmic) tangent dσ/dΔε in Voigt form (xx, yy, γxy = 2εxy) that the
+//! implicit Newton iteration needs.
+
+mod elastic;
+mod von_mises;
+
+pub use elastic::LinearElastic;
+pub use von_mises::VonMises;
+
+use crate::math::{Mat3, Sym};
+
+/// State carried by each material point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MaterialState {
+    /// Cauchy stress σ (Pa), with σ_zz of plane strain.
+    pub stress: Sym,
+    /// Plastic strain tensor εᵖ (with εᵖ_zz ≠ 0 in plane strain).
+    pub plastic_strain: Sym,
+    /// Equivalent (accumulated) plastic strain ε̄ᵖ = ∫ √(2/3 ε̇ᵖ:ε̇ᵖ) dt.
+    pub eq_plastic_strain: f64,
+}
+
+/// A particle material.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Material {
+    /// Linear isotropic elasticity.
+    LinearElastic(LinearElastic),
+    /// Von Mises plasticity with bilinear isotropic hardening (paper §2).
+    VonMises(VonMises),
+}
+
+impl Material {
+    /// Elastic constants (E in Pa, ν) shared by all models.
+    pub fn elastic(&self) -> &LinearElastic {
+        match self {
+            Material::LinearElastic(e) => e,
+            Material::VonMises(v) => &v.elastic,
+        }
+    }
+
+    /// Mass density ρ (kg/m³).
+    pub fn density(&self) -> f64 {
+        self.elastic().density
+    }
+
+    /// True when the model can yield; the effects plan uses it to decide whether the
+    /// Newton loop runs.
+    pub fn is_plastic(&self) -> bool {
+        matches!(self, Material::VonMises(_))
+    }
+
+    /// P-wave speed c_p = √((λ + 2μ)/ρ) (m/s), for the explicit stability estimate.
+    pub fn p_wave_speed(&self) -> f64 {
+        self.elastic().p_wave_speed()
+    }
+
+    /// Elastic tangent (plane strain, Voigt).
+    pub fn elastic_tangent(&self) -> Mat3 {
+        self.elastic().tangent()
+    }
+
+    /// Incremental update: from `old` and the strain increment `de` (tensor components,
+    /// `de.zz` ignored: plane strain) to `new`; returns the consistent tangent.
+    pub fn update(&self, old: &MaterialState, de: &Sym, new: &mut MaterialState) -> Mat3 {
+        match self {
+            Material::LinearElastic(e) => e.update(old, de, new),
+            Material::VonMises(v) => v.update(old, de, new),
+        }
+    }
+
+    /// Short name for run summaries.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Material::LinearElastic(_) => "linear elastic",
+            Material::VonMises(_) => "von Mises, bilinear isotropic hardening",
+        }
+    }
+}
