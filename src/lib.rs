@@ -4,8 +4,17 @@
 //! deformable particles in 2D plane strain. All quantities are SI: m, s, Pa, kg/m³;
 //! forces of plane strain are per metre of thickness (N/m).
 
+pub mod body;
+pub mod contact;
 pub mod error;
+pub mod grid;
+pub mod implicit;
 pub mod material;
 pub mod math;
+pub mod scene;
+pub mod shape;
+pub mod step;
+pub mod wall;
 
 pub use error::{Error, Result};
+pub use scene::{Plan, Scene, SolverSettings};

@@ -1,0 +1,296 @@
+//! One deformable body: its material points (structure of arrays) and its boundary,
+//! a closed counter-clockwise polyline of massless surface markers advected with the body.
+//! The boundary gives contact gaps and normals (DESIGN step 3: gaps from boundaries, not
+//! from mass overlap) and the particle curvature measure.
+
+use crate::error::{Error, Result};
+use crate::material::MaterialState;
+use crate::math::{Mat2, Vec2};
+
+/// Material points of one body. Every field's unit is in its doc.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct Points {
+    /// Position x_p (m).
+    pub position: Vec<Vec2>,
+    /// Velocity v_p (m/s).
+    pub velocity: Vec<Vec2>,
+    /// Displacement since the start u_p (m).
+    pub displacement: Vec<Vec2>,
+    /// Mass m_p (kg per m of thickness); constant (mass conservation, Eq. 1).
+    pub mass: Vec<f64>,
+    /// Current volume V_p (m² per m of thickness), updated by det(I + ∇Δu) (Eq. 4).
+    pub volume: Vec<f64>,
+    /// Initial volume (m²).
+    pub volume0: Vec<f64>,
+    /// Constitutive state (stress in Pa, plastic strain).
+    pub state: Vec<MaterialState>,
+}
+
+impl Points {
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    pub fn push(&mut self, x: Vec2, v: Vec2, volume: f64, density: f64) {
+        self.position.push(x);
+        self.velocity.push(v);
+        self.displacement.push(Vec2::zeros());
+        self.mass.push(volume * density);
+        self.volume.push(volume);
+        self.volume0.push(volume);
+        self.state.push(MaterialState::default());
+    }
+}
+
+/// A deformable body (one particle).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Body {
+    /// Index of the body in its scene.
+    pub id: usize,
+    /// Index of its material in the scene's material list.
+    pub material: usize,
+    pub points: Points,
+    /// Closed CCW boundary polyline (m).
+    pub surface: Vec<Vec2>,
+}
+
+impl Body {
+    /// A disc of radius `radius` (m) centred at `center`, filled with `per_cell`×`per_cell`
+    /// points per grid cell of size `cell` (points at the cell sub-centres that fall inside
+    /// the disc). Point volumes are scaled so they sum to the exact disc area πR².
+    #[allow(clippy::too_many_arguments)]
+    pub fn disc(
+        id: usize,
+        material: usize,
+        density: f64,
+        center: Vec2,
+        radius: f64,
+        cell: f64,
+        per_cell: usize,
+        velocity: Vec2,
+    ) -> Result<Body> {
+        if !(radius > 0.0 && radius.is_finite()) {
+            return Err(Error::range("radius", radius, "allowed (0, inf) m"));
+        }
+        if !(center.x.is_finite() && center.y.is_finite()) {
+            return Err(Error::range(
+                "center",
+                format!("[{}, {}]", center.x, center.y),
+                "finite coordinates in m",
+            ));
+        }
+        if per_cell == 0 || per_cell > 8 {
+            return Err(Error::range("points_per_cell", per_cell, "allowed 1 to 8"));
+        }
+        let sub = cell / per_cell as f64;
+        let lo_i = ((center.x - radius) / sub).floor() as i64 - 1;
+        let hi_i = ((center.x + radius) / sub).ceil() as i64 + 1;
+        let lo_j = ((center.y - radius) / sub).floor() as i64 - 1;
+        let hi_j = ((center.y + radius) / sub).ceil() as i64 + 1;
+        let mut xs = Vec::new();
+        for j in lo_j..=hi_j {
+            for i in lo_i..=hi_i {
+                let x = Vec2::new((i as f64 + 0.5) * sub, (j as f64 + 0.5) * sub);
+                if (x - center).norm() < radius {
+                    xs.push(x);
+                }
+            }
+        }
+        if xs.is_empty() {
+            return Err(Error::Scene(format!(
+                "disc of radius {radius} m is smaller than one point spacing ({sub} m): refine `cell`"
+            )));
+        }
+        let vol = std::f64::consts::PI * radius * radius / xs.len() as f64;
+        let mut points = Points::default();
+        for x in xs {
+            points.push(x, velocity, vol, density);
+        }
+        // Surface markers every quarter cell (at least 16): enough to resolve contact gaps
+        // and curvature at the grid's resolution.
+        let n = ((2.0 * std::f64::consts::PI * radius / (0.25 * cell)).ceil() as usize).max(16);
+        let surface = (0..n)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                center + radius * Vec2::new(a.cos(), a.sin())
+            })
+            .collect();
+        Ok(Body {
+            id,
+            material,
+            points,
+            surface,
+        })
+    }
+
+    /// Bounding box of points and surface (m).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = -lo;
+        for x in self.points.position.iter().chain(self.surface.iter()) {
+            lo = lo.inf(x);
+            hi = hi.sup(x);
+        }
+        (lo, hi)
+    }
+
+    /// Total mass (kg/m).
+    pub fn mass(&self) -> f64 {
+        self.points.mass.iter().sum()
+    }
+
+    /// Total volume Σ V_p (m²).
+    pub fn volume(&self) -> f64 {
+        self.points.volume.iter().sum()
+    }
+
+    /// Area enclosed by the boundary polyline (m²).
+    pub fn surface_area(&self) -> f64 {
+        polygon_area(&self.surface)
+    }
+
+    /// Linear momentum Σ m_p v_p (kg·m/s per m).
+    pub fn momentum(&self) -> Vec2 {
+        self.points
+            .mass
+            .iter()
+            .zip(&self.points.velocity)
+            .map(|(m, v)| *m * v)
+            .sum()
+    }
+
+    /// Kinetic energy ½ Σ m v² (J/m).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.points
+            .mass
+            .iter()
+            .zip(&self.points.velocity)
+            .map(|(m, v)| 0.5 * m * v.norm_squared())
+            .sum()
+    }
+
+    /// Centre of mass (m).
+    pub fn center_of_mass(&self) -> Vec2 {
+        let m = self.mass();
+        self.points
+            .mass
+            .iter()
+            .zip(&self.points.position)
+            .map(|(mp, x)| *mp * x)
+            .sum::<Vec2>()
+            / m
+    }
+
+    /// Volume average of the stress tensor's in-plane block (Pa).
+    pub fn mean_stress(&self) -> Mat2 {
+        let v = self.volume();
+        let mut s = Mat2::zeros();
+        for (st, vp) in self.points.state.iter().zip(&self.points.volume) {
+            s += *vp * st.stress.in_plane();
+        }
+        s / v
+    }
+}
+
+/// Signed area of a closed polygon (positive when counter-clockwise).
+pub fn polygon_area(p: &[Vec2]) -> f64 {
+    let n = p.len();
+    let mut a = 0.0;
+    for k in 0..n {
+        let (u, w) = (p[k], p[(k + 1) % n]);
+        a += u.x * w.y - w.x * u.y;
+    }
+    0.5 * a
+}
+
+/// Signed distance from `x` to a closed CCW polyline (negative inside) and the outward unit
+/// normal of the nearest boundary piece. Returns `None` when every segment is farther than
+/// `max_dist` (m) from `x` (cheap rejection for contact detection).
+pub fn signed_distance(poly: &[Vec2], x: &Vec2, max_dist: f64) -> Option<(f64, Vec2)> {
+    let n = poly.len();
+    let mut best = f64::INFINITY;
+    let mut best_normal = Vec2::zeros();
+    let mut inside = false;
+    for k in 0..n {
+        let a = poly[k];
+        let b = poly[(k + 1) % n];
+        // Crossing-number inside test.
+        if (a.y > x.y) != (b.y > x.y) {
+            let t = (x.y - a.y) / (b.y - a.y);
+            if x.x < a.x + t * (b.x - a.x) {
+                inside = !inside;
+            }
+        }
+        let ab = b - a;
+        let len2 = ab.norm_squared();
+        if len2 == 0.0 {
+            continue;
+        }
+        let t = ((x - a).dot(&ab) / len2).clamp(0.0, 1.0);
+        let d = (x - (a + t * ab)).norm();
+        // Outward normal of a CCW segment: ab rotated by −90°.
+        let nrm = Vec2::new(ab.y, -ab.x) / len2.sqrt();
+        if d < best - 1e-15 {
+            best = d;
+            best_normal = nrm;
+        } else if (d - best).abs() <= 1e-15 {
+            // Nearest point is a shared vertex: average the two normals.
+            best_normal += nrm;
+        }
+    }
+    if best > max_dist {
+        return None;
+    }
+    let nn = best_normal.norm();
+    let normal = if nn > 0.0 {
+        best_normal / nn
+    } else {
+        best_normal
+    };
+    Some((if inside { -best } else { best }, normal))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn disc_has_exact_area_and_ccw_surface() {
+        let b = Body::disc(
+            0,
+            0,
+            1000.0,
+            Vec2::new(0.01, 0.02),
+            0.005,
+            1e-3,
+            2,
+            Vec2::zeros(),
+        )
+        .unwrap();
+        let area = std::f64::consts::PI * 25e-6;
+        assert!((b.volume() - area).abs() < 1e-12 * area);
+        // The polygon area approaches πR² from below (inscribed polygon): error ~ (2π/n)²/6.
+        let a = b.surface_area();
+        assert!(a > 0.0 && (a - area).abs() < 2e-3 * area, "{a} vs {area}");
+    }
+
+    #[test]
+    fn signed_distance_of_a_disc() {
+        let b = Body::disc(0, 0, 1.0, Vec2::zeros(), 1.0, 0.05, 2, Vec2::zeros()).unwrap();
+        let (d, n) = signed_distance(&b.surface, &Vec2::new(1.5, 0.0), 10.0).unwrap();
+        assert!((d - 0.5).abs() < 1e-3 && (n - Vec2::new(1.0, 0.0)).norm() < 1e-2);
+        let (d, n) = signed_distance(&b.surface, &Vec2::new(0.0, -0.7), 10.0).unwrap();
+        assert!((d + 0.3).abs() < 1e-3 && (n - Vec2::new(0.0, -1.0)).norm() < 1e-2);
+        assert!(signed_distance(&b.surface, &Vec2::new(5.0, 0.0), 1.0).is_none());
+    }
+
+    #[test]
+    fn bad_disc_is_an_error() {
+        assert!(Body::disc(0, 0, 1.0, Vec2::zeros(), -1.0, 0.1, 2, Vec2::zeros()).is_err());
+        assert!(Body::disc(0, 0, 1.0, Vec2::zeros(), 1e-6, 0.1, 2, Vec2::zeros()).is_err());
+    }
+}

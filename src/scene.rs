@@ -1,0 +1,352 @@
+//! The scene: grid, materials, bodies, walls, solver settings; the effects plan that says
+//! which stages a step runs; stage counters that say where the time went.
+
+use std::collections::HashMap;
+use std::time::Duration;
+
+use crate::body::Body;
+use crate::contact::{Contact, ContactReport, ContactSettings};
+use crate::error::{check_range, Error, Result};
+use crate::grid::Grid;
+use crate::implicit::{BodySolver, Kinematics, StepParams};
+use crate::material::Material;
+use crate::math::Vec2;
+use crate::wall::Wall;
+
+/// Numerical settings, all script-visible, SI units.
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SolverSettings {
+    /// Time step h (s).
+    pub dt: f64,
+    /// θ of the Moreau–Jean scheme, in [0.5, 1] (0.5: no numerical dissipation).
+    pub theta: f64,
+    /// FLIP fraction of the particle velocity update, in [0, 1] (1: FLIP, 0: PIC).
+    pub flip: f64,
+    pub kinematics: Kinematics,
+    /// Newton tolerance on ‖R‖ relative to the momentum and impulses in play (-).
+    pub newton_tolerance: f64,
+    /// Newton iteration cap.
+    pub newton_max_iterations: usize,
+    pub contact: ContactSettings,
+    /// Material points per cell and direction at generation (2 → 2×2, the paper's).
+    pub points_per_cell: usize,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            dt: 1e-5,
+            theta: 0.5,
+            flip: 1.0,
+            kinematics: Kinematics::Small,
+            newton_tolerance: 1e-8,
+            newton_max_iterations: 25,
+            contact: ContactSettings::default(),
+            points_per_cell: 2,
+        }
+    }
+}
+
+impl SolverSettings {
+    /// Checks every setting's range.
+    pub fn validate(&self) -> Result<()> {
+        check_range("dt", self.dt, Some((0.0, false)), None, "s")?;
+        check_range("theta", self.theta, Some((0.5, true)), Some((1.0, true)), "")?;
+        check_range("flip", self.flip, Some((0.0, true)), Some((1.0, true)), "")?;
+        check_range(
+            "newton_tolerance",
+            self.newton_tolerance,
+            Some((0.0, false)),
+            Some((1.0, false)),
+            "",
+        )?;
+        if self.newton_max_iterations == 0 {
+            return Err(Error::range("newton_max_iterations", 0, "allowed 1 or more"));
+        }
+        check_range(
+            "contact_tolerance",
+            self.contact.tolerance,
+            Some((0.0, false)),
+            Some((1.0, false)),
+            "",
+        )?;
+        if self.contact.max_iterations == 0 {
+            return Err(Error::range("contact_max_iterations", 0, "allowed 1 or more"));
+        }
+        check_range(
+            "contact_relaxation",
+            self.contact.relaxation,
+            Some((0.0, false)),
+            Some((2.0, false)),
+            "",
+        )?;
+        if self.points_per_cell == 0 || self.points_per_cell > 8 {
+            return Err(Error::range("points_per_cell", self.points_per_cell, "allowed 1 to 8"));
+        }
+        Ok(())
+    }
+}
+
+/// The stages of one step, in pipeline order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Stage {
+    WallMotion,
+    ParticleToGrid,
+    ContactDetection,
+    Material,
+    Factorize,
+    FreeVelocity,
+    Delassus,
+    ContactSolve,
+    GridToParticle,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 9] = [
+        Stage::WallMotion,
+        Stage::ParticleToGrid,
+        Stage::ContactDetection,
+        Stage::Material,
+        Stage::Factorize,
+        Stage::FreeVelocity,
+        Stage::Delassus,
+        Stage::ContactSolve,
+        Stage::GridToParticle,
+    ];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Stage::WallMotion => "wall_motion",
+            Stage::ParticleToGrid => "particle_to_grid",
+            Stage::ContactDetection => "contact_detection",
+            Stage::Material => "material",
+            Stage::Factorize => "factorize",
+            Stage::FreeVelocity => "free_velocity",
+            Stage::Delassus => "delassus",
+            Stage::ContactSolve => "contact_solve",
+            Stage::GridToParticle => "grid_to_particle",
+        }
+    }
+}
+
+/// Calls and time per stage.
+#[derive(Clone, Debug, Default)]
+pub struct Counters {
+    pub calls: HashMap<Stage, u64>,
+    pub time: HashMap<Stage, Duration>,
+}
+
+impl Counters {
+    pub fn add(&mut self, s: Stage, d: Duration) {
+        *self.calls.entry(s).or_default() += 1;
+        *self.time.entry(s).or_default() += d;
+    }
+
+    pub fn calls(&self, s: Stage) -> u64 {
+        self.calls.get(&s).copied().unwrap_or(0)
+    }
+
+    pub fn seconds(&self, s: Stage) -> f64 {
+        self.time.get(&s).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+    }
+}
+
+/// Which effects a scene calls for; decided from the scene alone (DESIGN "Effects plan").
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Plan {
+    /// Some material can yield: the Newton loop with radial return runs.
+    pub plasticity: bool,
+    /// Some friction coefficient is positive: contacts are 2D (stick/slip).
+    pub friction: bool,
+    /// Gravity is non-zero: nodal body forces.
+    pub gravity: bool,
+    /// Two or more bodies: body–body detection and contacts.
+    pub body_contact: bool,
+    /// Walls exist: wall contacts.
+    pub walls: bool,
+    /// Nonlinear step (plasticity or finite kinematics): Newton iterations.
+    pub newton: bool,
+}
+
+impl Plan {
+    /// Stages a step of this plan executes.
+    pub fn stages(&self) -> Vec<Stage> {
+        let contact = self.walls || self.body_contact;
+        Stage::ALL
+            .into_iter()
+            .filter(|s| match s {
+                Stage::WallMotion => self.walls,
+                Stage::ContactDetection | Stage::Delassus | Stage::ContactSolve => contact,
+                _ => true,
+            })
+            .collect()
+    }
+
+    /// One line per effect, for `--plan` and the run summary.
+    pub fn describe(&self) -> Vec<(String, String)> {
+        let yn = |b: bool| if b { "yes" } else { "no" }.to_string();
+        vec![
+            ("plasticity (Newton + radial return)".into(), yn(self.plasticity)),
+            ("Newton iterations".into(), if self.newton { "yes".into() } else { "no: one linear solve per step".into() }),
+            ("friction (Coulomb stick/slip)".into(), if self.friction { "yes".into() } else { "no: scalar frictionless contact".into() }),
+            ("gravity".into(), yn(self.gravity)),
+            ("body-body contact".into(), yn(self.body_contact)),
+            ("walls".into(), yn(self.walls)),
+        ]
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepReport {
+    pub newton_iterations: usize,
+    pub newton_residual: f64,
+    pub contact: ContactReport,
+    /// Sum of NLGS iterations over the Newton iterations.
+    pub contact_iterations: usize,
+    pub wall_seconds: f64,
+}
+
+/// A complete simulation state.
+pub struct Scene {
+    pub grid: Grid,
+    pub settings: SolverSettings,
+    /// Body force per unit mass (m/s²).
+    pub gravity: Vec2,
+    /// Coulomb coefficient between bodies (-).
+    pub friction: f64,
+    pub materials: Vec<Material>,
+    pub bodies: Vec<Body>,
+    pub walls: Vec<Wall>,
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken.
+    pub step_count: u64,
+    pub counters: Counters,
+    pub last: StepReport,
+    /// Contacts of the last step with their impulses.
+    pub contacts: Vec<Contact>,
+    /// Steps whose contact solve hit the iteration cap.
+    pub contact_failures: u64,
+    pub(crate) solvers: Vec<BodySolver>,
+    pub(crate) warm: HashMap<(i64, usize, [i64; 2]), [f64; 2]>,
+}
+
+impl Scene {
+    /// An empty scene on a grid of `cell` (m).
+    pub fn new(cell: f64, settings: SolverSettings) -> Result<Scene> {
+        check_range("cell", cell, Some((0.0, false)), None, "m")?;
+        settings.validate()?;
+        // Bodies run in parallel with rayon; each factorisation stays sequential.
+        faer::set_global_parallelism(faer::Par::Seq);
+        Ok(Scene {
+            grid: Grid { cell },
+            settings,
+            gravity: Vec2::zeros(),
+            friction: 0.0,
+            materials: Vec::new(),
+            bodies: Vec::new(),
+            walls: Vec::new(),
+            time: 0.0,
+            step_count: 0,
+            counters: Counters::default(),
+            last: StepReport::default(),
+            contacts: Vec::new(),
+            contact_failures: 0,
+            solvers: Vec::new(),
+            warm: HashMap::new(),
+        })
+    }
+
+    /// Adds a material, returning its index.
+    pub fn add_material(&mut self, m: Material) -> usize {
+        self.materials.push(m);
+        self.materials.len() - 1
+    }
+
+    /// Adds a disc of radius `radius` (m) at `center` (m) with initial `velocity` (m/s).
+    pub fn add_disc(&mut self, center: Vec2, radius: f64, material: usize, velocity: Vec2) -> Result<usize> {
+        let m = self.materials.get(material).ok_or_else(|| {
+            Error::range("material", material, &format!("allowed 0 to {}", self.materials.len().max(1) - 1))
+        })?;
+        let id = self.bodies.len();
+        let b = Body::disc(
+            id,
+            material,
+            m.density(),
+            center,
+            radius,
+            self.grid.cell,
+            self.settings.points_per_cell,
+            velocity,
+        )?;
+        self.bodies.push(b);
+        self.solvers.push(BodySolver::default());
+        Ok(id)
+    }
+
+    /// Adds a rigid wall through `point` with inward `normal`.
+    pub fn add_wall(&mut self, point: Vec2, normal: Vec2, friction: f64) -> Result<usize> {
+        let id = self.walls.len();
+        self.walls.push(Wall::new(id, point, normal, friction)?);
+        Ok(id)
+    }
+
+    /// The effects this scene calls for.
+    pub fn plan(&self) -> Plan {
+        let plasticity = self
+            .bodies
+            .iter()
+            .any(|b| self.materials[b.material].is_plastic());
+        let body_contact = self.bodies.len() >= 2;
+        let walls = !self.walls.is_empty() && !self.bodies.is_empty();
+        let friction = (body_contact && self.friction > 0.0)
+            || (walls && self.walls.iter().any(|w| w.friction > 0.0));
+        Plan {
+            plasticity,
+            friction,
+            gravity: self.gravity.norm() > 0.0,
+            body_contact,
+            walls,
+            newton: plasticity || self.settings.kinematics == Kinematics::Finite,
+        }
+    }
+
+    pub(crate) fn step_params(&self) -> StepParams {
+        StepParams {
+            dt: self.settings.dt,
+            theta: self.settings.theta,
+            flip: self.settings.flip,
+            kinematics: self.settings.kinematics,
+            gravity: self.gravity,
+        }
+    }
+
+    /// Total number of material points.
+    pub fn point_count(&self) -> usize {
+        self.bodies.iter().map(|b| b.points.len()).sum()
+    }
+
+    /// Largest P-wave speed of the scene's materials (m/s).
+    pub fn max_wave_speed(&self) -> f64 {
+        self.materials
+            .iter()
+            .map(|m| m.p_wave_speed())
+            .fold(0.0, f64::max)
+    }
+
+    /// The explicit stability limit cell/c_p (s), for comparison with the implicit dt.
+    pub fn explicit_limit(&self) -> f64 {
+        self.grid.cell / self.max_wave_speed().max(1e-300)
+    }
+
+    /// Total linear momentum (kg·m/s per m).
+    pub fn momentum(&self) -> Vec2 {
+        self.bodies.iter().map(|b| b.momentum()).sum()
+    }
+
+    /// Total kinetic energy (J/m).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.bodies.iter().map(|b| b.kinetic_energy()).sum()
+    }
+}
