@@ -155,10 +155,8 @@ impl BodySolver {
                 let s = self.slots[p][k];
                 if s != NO_SLOT {
                     let g = st.g[k];
-                    self.f_n[s as usize] -= v * Vec2::new(
-                        sig.xx * g.x + sig.xy * g.y,
-                        sig.xy * g.x + sig.yy * g.y,
-                    );
+                    self.f_n[s as usize] -=
+                        v * Vec2::new(sig.xx * g.x + sig.xy * g.y, sig.xy * g.x + sig.yy * g.y);
                 }
             }
         }
@@ -222,8 +220,8 @@ impl BodySolver {
                 let s = self.slots[q][k];
                 if s != NO_SLOT {
                     let g = st.g[k];
-                    f[s as usize] -= vol
-                        * Vec2::new(sig.xx * g.x + sig.xy * g.y, sig.xy * g.x + sig.yy * g.y);
+                    f[s as usize] -=
+                        vol * Vec2::new(sig.xx * g.x + sig.xy * g.y, sig.xy * g.x + sig.yy * g.y);
                 }
             }
         }
@@ -276,15 +274,13 @@ impl BodySolver {
             }
         }
         let ndof = 2 * n;
-        self.symbolic_mat = Some(
-            SymbolicSparseColMat::new_checked(
-                ndof,
-                ndof,
-                self.colptr.clone(),
-                None,
-                self.rowidx.clone(),
-            ),
-        );
+        self.symbolic_mat = Some(SymbolicSparseColMat::new_checked(
+            ndof,
+            ndof,
+            self.colptr.clone(),
+            None,
+            self.rowidx.clone(),
+        ));
         self.symbolic = None;
         self.pattern_nodes = self.nodes.clone();
     }
@@ -352,25 +348,24 @@ impl BodySolver {
         }
         let sym = self.symbolic_mat.as_ref().expect("pattern built");
         if self.symbolic.is_none() {
-            self.symbolic = Some(SymbolicLlt::try_new(sym.as_ref(), Side::Lower).map_err(|e| {
-                Error::Factorization {
-                    step,
-                    body: body.id,
-                    message: format!("symbolic analysis: {e:?}"),
-                }
-            })?);
+            self.symbolic = Some(
+                SymbolicLlt::try_new(sym.as_ref(), Side::Lower).map_err(|e| {
+                    Error::Factorization {
+                        step,
+                        body: body.id,
+                        message: format!("symbolic analysis: {e:?}"),
+                    }
+                })?,
+            );
         }
         let mat = SparseColMatRef::new(sym.as_ref(), &self.values);
-        let llt = Llt::try_new_with_symbolic(
-            self.symbolic.clone().expect("symbolic"),
-            mat,
-            Side::Lower,
-        )
-        .map_err(|e| Error::Factorization {
-            step,
-            body: body.id,
-            message: format!("iteration matrix M + θ²h²K is not positive definite ({e:?})"),
-        })?;
+        let llt =
+            Llt::try_new_with_symbolic(self.symbolic.clone().expect("symbolic"), mat, Side::Lower)
+                .map_err(|e| Error::Factorization {
+                    step,
+                    body: body.id,
+                    message: format!("iteration matrix M + θ²h²K is not positive definite ({e:?})"),
+                })?;
         self.factor = Some(llt);
         Ok(())
     }

@@ -1,1 +1,149 @@
-fn main() {}
+//! mpmcd command line: runs an experiment script.
+//!
+//! Exit status: 0 done; 1 the run failed (what was written stays valid); 2 bad usage or
+//! script error; 130 interrupted by Ctrl-C.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use mpmcd::script::{self, Limits, Outcome, Progress, RunOptions, ScriptError};
+
+/// Implicit MPM with Contact Dynamics for soft particles: runs an experiment script.
+#[derive(Parser, Debug)]
+#[command(name = "mpmcd", version, about)]
+struct Cli {
+    /// The experiment script (Rhai), e.g. scripts/compaction.rhai.
+    script: PathBuf,
+    /// Override a script parameter: --set NAME=VALUE (typed like the script's default).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
+    /// Output directory (default: out/<script stem>/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Overwrite a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// Print the effects plan and the work estimate, without stepping.
+    #[arg(long)]
+    plan: bool,
+    /// Sandbox: maximum number of script operations for the whole run.
+    #[arg(long, value_name = "N")]
+    max_operations: Option<u64>,
+}
+
+fn main() {
+    let code = match run() {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {}", e.message());
+            e.exit_code()
+        }
+    };
+    std::process::exit(code);
+}
+
+fn run() -> Result<(), ScriptError> {
+    let cli = Cli::try_parse().map_err(|e| {
+        if matches!(
+            e.kind(),
+            clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
+        ) {
+            print!("{e}");
+            std::process::exit(0);
+        }
+        ScriptError::Usage(e.to_string().trim_end().to_string())
+    })?;
+    let mut sets = Vec::new();
+    for s in &cli.sets {
+        let Some((k, v)) = s.split_once('=') else {
+            return Err(ScriptError::Usage(format!(
+                "--set {s}: expected NAME=VALUE"
+            )));
+        };
+        sets.push((k.trim().to_string(), v.to_string()));
+    }
+    let threads = cli.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err(ScriptError::Usage("--threads must be at least 1".into()));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .map_err(|e| ScriptError::Usage(format!("--threads {threads}: {e}")))?;
+    let mut limits = Limits::default();
+    if let Some(n) = cli.max_operations {
+        limits.max_operations = n;
+    }
+    let opts = RunOptions {
+        script: cli.script.clone(),
+        sets,
+        out: cli.out.clone(),
+        force: cli.force,
+        plan_only: cli.plan,
+        limits,
+        threads,
+    };
+    let interrupt = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupt.clone();
+        // A second Ctrl-C while the first is being handled ends the process at once.
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let bar = if cli.quiet || cli.plan {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(1000);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {percent:>3}% ETA {eta} {msg}",
+            )
+            .expect("valid template"),
+        );
+        b
+    };
+    let bar2 = bar.clone();
+    let sink = Box::new(move |p: &Progress| {
+        if let Some(f) = p.fraction {
+            bar2.set_position((f.clamp(0.0, 1.0) * 1000.0) as u64);
+        }
+        bar2.set_message(format!(
+            "t = {:.4e} s, step {}{}{}",
+            p.time,
+            p.step,
+            if p.message.is_empty() { "" } else { ", " },
+            p.message
+        ));
+    });
+    let result = script::run(opts, sink, interrupt);
+    bar.finish_and_clear();
+    match result? {
+        Outcome::Finished { steps, out_dir } => {
+            if !cli.quiet {
+                match out_dir {
+                    Some(d) => println!("done: {steps} steps, output in {}", d.display()),
+                    None => println!("done: {steps} steps"),
+                }
+            }
+        }
+        Outcome::Planned => {}
+    }
+    Ok(())
+}

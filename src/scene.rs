@@ -51,7 +51,13 @@ impl SolverSettings {
     /// Checks every setting's range.
     pub fn validate(&self) -> Result<()> {
         check_range("dt", self.dt, Some((0.0, false)), None, "s")?;
-        check_range("theta", self.theta, Some((0.5, true)), Some((1.0, true)), "")?;
+        check_range(
+            "theta",
+            self.theta,
+            Some((0.5, true)),
+            Some((1.0, true)),
+            "",
+        )?;
         check_range("flip", self.flip, Some((0.0, true)), Some((1.0, true)), "")?;
         check_range(
             "newton_tolerance",
@@ -61,7 +67,11 @@ impl SolverSettings {
             "",
         )?;
         if self.newton_max_iterations == 0 {
-            return Err(Error::range("newton_max_iterations", 0, "allowed 1 or more"));
+            return Err(Error::range(
+                "newton_max_iterations",
+                0,
+                "allowed 1 or more",
+            ));
         }
         check_range(
             "contact_tolerance",
@@ -71,7 +81,11 @@ impl SolverSettings {
             "",
         )?;
         if self.contact.max_iterations == 0 {
-            return Err(Error::range("contact_max_iterations", 0, "allowed 1 or more"));
+            return Err(Error::range(
+                "contact_max_iterations",
+                0,
+                "allowed 1 or more",
+            ));
         }
         check_range(
             "contact_relaxation",
@@ -81,7 +95,11 @@ impl SolverSettings {
             "",
         )?;
         if self.points_per_cell == 0 || self.points_per_cell > 8 {
-            return Err(Error::range("points_per_cell", self.points_per_cell, "allowed 1 to 8"));
+            return Err(Error::range(
+                "points_per_cell",
+                self.points_per_cell,
+                "allowed 1 to 8",
+            ));
         }
         Ok(())
     }
@@ -186,9 +204,26 @@ impl Plan {
     pub fn describe(&self) -> Vec<(String, String)> {
         let yn = |b: bool| if b { "yes" } else { "no" }.to_string();
         vec![
-            ("plasticity (Newton + radial return)".into(), yn(self.plasticity)),
-            ("Newton iterations".into(), if self.newton { "yes".into() } else { "no: one linear solve per step".into() }),
-            ("friction (Coulomb stick/slip)".into(), if self.friction { "yes".into() } else { "no: scalar frictionless contact".into() }),
+            (
+                "plasticity (Newton + radial return)".into(),
+                yn(self.plasticity),
+            ),
+            (
+                "Newton iterations".into(),
+                if self.newton {
+                    "yes".into()
+                } else {
+                    "no: one linear solve per step".into()
+                },
+            ),
+            (
+                "friction (Coulomb stick/slip)".into(),
+                if self.friction {
+                    "yes".into()
+                } else {
+                    "no: scalar frictionless contact".into()
+                },
+            ),
             ("gravity".into(), yn(self.gravity)),
             ("body-body contact".into(), yn(self.body_contact)),
             ("walls".into(), yn(self.walls)),
@@ -265,9 +300,19 @@ impl Scene {
     }
 
     /// Adds a disc of radius `radius` (m) at `center` (m) with initial `velocity` (m/s).
-    pub fn add_disc(&mut self, center: Vec2, radius: f64, material: usize, velocity: Vec2) -> Result<usize> {
+    pub fn add_disc(
+        &mut self,
+        center: Vec2,
+        radius: f64,
+        material: usize,
+        velocity: Vec2,
+    ) -> Result<usize> {
         let m = self.materials.get(material).ok_or_else(|| {
-            Error::range("material", material, &format!("allowed 0 to {}", self.materials.len().max(1) - 1))
+            Error::range(
+                "material",
+                material,
+                &format!("allowed 0 to {}", self.materials.len().max(1) - 1),
+            )
         })?;
         let id = self.bodies.len();
         let b = Body::disc(

@@ -12,7 +12,10 @@ pub fn cubic_bspline(xi: f64) -> (f64, f64) {
     let a = xi.abs();
     let s = xi.signum();
     if a < 1.0 {
-        (2.0 / 3.0 - a * a + 0.5 * a * a * a, s * (-2.0 * a + 1.5 * a * a))
+        (
+            2.0 / 3.0 - a * a + 0.5 * a * a * a,
+            s * (-2.0 * a + 1.5 * a * a),
+        )
     } else if a < 2.0 {
         let b = 2.0 - a;
         (b * b * b / 6.0, -s * 0.5 * b * b)
@@ -82,7 +85,12 @@ mod tests {
     #[test]
     fn partition_of_unity_and_linear_reproduction() {
         let h = 1.0e-3;
-        for &(x, y) in &[(0.0, 0.0), (0.25e-3, 0.75e-3), (1.0e-3, -2.0e-3), (3.3e-3, 7.9e-3)] {
+        for &(x, y) in &[
+            (0.0, 0.0),
+            (0.25e-3, 0.75e-3),
+            (1.0e-3, -2.0e-3),
+            (3.3e-3, 7.9e-3),
+        ] {
             let p = Vec2::new(x, y);
             let s = Stencil::at(&p, h);
             let sum: f64 = s.w.iter().sum();

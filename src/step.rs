@@ -44,7 +44,11 @@ impl Scene {
             });
         }
 
-        let gravity = if plan.gravity { self.gravity } else { Vec2::zeros() };
+        let gravity = if plan.gravity {
+            self.gravity
+        } else {
+            Vec2::zeros()
+        };
         timed!(self, Stage::ParticleToGrid, {
             self.solvers
                 .par_iter_mut()
@@ -89,7 +93,11 @@ impl Scene {
         let dims = if plan.friction { 2 } else { 1 };
 
         let mut v: Vec<Vec<Vec2>> = self.solvers.iter().map(|s| s.v_n.clone()).collect();
-        let mut hr: Vec<Vec<Vec2>> = self.solvers.iter().map(|s| vec![Vec2::zeros(); s.nodes.len()]).collect();
+        let mut hr: Vec<Vec<Vec2>> = self
+            .solvers
+            .iter()
+            .map(|s| vec![Vec2::zeros(); s.nodes.len()])
+            .collect();
         let mut report = StepReport::default();
         let mut contact_report = ContactReport {
             converged: true,
@@ -255,7 +263,10 @@ impl Scene {
 
 fn check_finite(v: &[Vec<Vec2>], step: u64, stage: &str) -> Result<()> {
     for (b, vb) in v.iter().enumerate() {
-        if let Some(i) = vb.iter().position(|x| !(x.x.is_finite() && x.y.is_finite())) {
+        if let Some(i) = vb
+            .iter()
+            .position(|x| !(x.x.is_finite() && x.y.is_finite()))
+        {
             return Err(Error::NonFinite {
                 step,
                 stage: stage.into(),

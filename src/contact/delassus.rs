@@ -105,7 +105,8 @@ pub fn build(
                 for (k, &(ci, sign, slot)) in op.blocks.iter().enumerate() {
                     for dd in 0..d {
                         let dir = sign * direction(&contacts[ci], dd);
-                        w[col * ncols + k * d + dd] = dir.x * yc[2 * slot] + dir.y * yc[2 * slot + 1];
+                        w[col * ncols + k * d + dd] =
+                            dir.x * yc[2 * slot] + dir.y * yc[2 * slot + 1];
                     }
                 }
             }
@@ -116,7 +117,12 @@ pub fn build(
 }
 
 /// Local free velocities u_free = Hᵀ v_free − (wall velocity), for every contact.
-pub fn free_velocities(contacts: &mut [Contact], v_free: &[Vec<Vec2>], entries: &[Vec<Entry>], dims: usize) {
+pub fn free_velocities(
+    contacts: &mut [Contact],
+    v_free: &[Vec<Vec2>],
+    entries: &[Vec<Entry>],
+    dims: usize,
+) {
     for (c, e) in contacts.iter_mut().zip(entries) {
         let mut u = [0.0; 2];
         for d in 0..dims {

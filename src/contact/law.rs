@@ -5,7 +5,13 @@
 /// Solves u = q + W r with  ũ_n = u_n + bias ≥ 0 ⊥ r_n ≥ 0  and, when `mu` > 0,
 /// |r_t| ≤ μ r_n with r_t opposite to the slip velocity u_t.
 /// `w` = [[Wnn, Wnt], [Wtn, Wtt]]; `with_tangent` false solves the frictionless scalar case.
-pub fn solve_local(q: [f64; 2], bias: f64, w: [[f64; 2]; 2], mu: f64, with_tangent: bool) -> [f64; 2] {
+pub fn solve_local(
+    q: [f64; 2],
+    bias: f64,
+    w: [[f64; 2]; 2],
+    mu: f64,
+    with_tangent: bool,
+) -> [f64; 2] {
     let qn = q[0] + bias;
     if qn >= 0.0 {
         return [0.0, 0.0]; // separating: no contact
@@ -46,7 +52,10 @@ mod tests {
 
     #[test]
     fn separating_contact_has_no_impulse() {
-        assert_eq!(solve_local([1.0, 3.0], 0.0, [[1.0, 0.0], [0.0, 1.0]], 0.5, true), [0.0, 0.0]);
+        assert_eq!(
+            solve_local([1.0, 3.0], 0.0, [[1.0, 0.0], [0.0, 1.0]], 0.5, true),
+            [0.0, 0.0]
+        );
     }
 
     #[test]

@@ -26,7 +26,13 @@ pub fn solve(
     let mut z: Vec<Vec<f64>> = ops.iter().map(|o| vec![0.0; o.ncols()]).collect();
     for (ci, e) in entries.iter().enumerate() {
         for en in e {
-            add_column(&mut z[en.body], &ops[en.body], en.block, d, contacts[ci].impulse);
+            add_column(
+                &mut z[en.body],
+                &ops[en.body],
+                en.block,
+                d,
+                contacts[ci].impulse,
+            );
         }
     }
     // Diagonal blocks W_cc.
@@ -88,7 +94,11 @@ pub fn solve(
             r2 += rn[0] * rn[0] + rn[1] * rn[1];
         }
         report.iterations = it;
-        report.residual = if r2 > 0.0 { (dr2 / r2).sqrt() } else { dr2.sqrt() };
+        report.residual = if r2 > 0.0 {
+            (dr2 / r2).sqrt()
+        } else {
+            dr2.sqrt()
+        };
         if report.residual <= settings.tolerance {
             report.converged = true;
             break;

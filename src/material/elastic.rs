@@ -19,7 +19,13 @@ impl LinearElastic {
     /// Checks the ranges: E > 0, −1 < ν < 0.5, ρ > 0.
     pub fn new(young: f64, poisson: f64, density: f64) -> Result<Self> {
         check_range("young", young, Some((0.0, false)), None, "Pa")?;
-        check_range("poisson", poisson, Some((-1.0, false)), Some((0.5, false)), "")?;
+        check_range(
+            "poisson",
+            poisson,
+            Some((-1.0, false)),
+            Some((0.5, false)),
+            "",
+        )?;
         check_range("density", density, Some((0.0, false)), None, "kg/m^3")?;
         Ok(LinearElastic {
             young,
@@ -90,7 +96,9 @@ mod tests {
         assert!(LinearElastic::new(1e6, -1.0, 1000.0).is_err());
         assert!(LinearElastic::new(1e6, 0.3, -1.0).is_err());
         assert!(LinearElastic::new(f64::NAN, 0.3, 1.0).is_err());
-        let msg = LinearElastic::new(1e6, 0.7, 1000.0).unwrap_err().to_string();
+        let msg = LinearElastic::new(1e6, 0.7, 1000.0)
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("poisson") && msg.contains("0.5"), "{msg}");
     }
 

@@ -1,0 +1,43 @@
+// Diametrical compression of one soft disc between two rigid frictionless walls
+// (paper §3, Fig. 1). The bottom wall is fixed, the top wall moves down at `speed`.
+// All units SI (m, s, Pa, kg/m³). Forces are per metre of thickness (N/m).
+//
+//   mpmcd scripts/single_disc.rhai
+//   mpmcd scripts/single_disc.rhai --set cells=60 --set dt=2e-6
+
+let E = param("E", 10.0e6);             // Young's modulus (Pa)
+let nu = param("nu", 0.45);             // Poisson's ratio (-)
+let rho = param("rho", 1000.0);         // density (kg/m³)
+let D = param("D", 0.06);               // diameter (m)
+let speed = param("speed", 0.5);        // top wall speed (m/s)
+let strain_max = param("strain_max", 0.17);
+let cells = param("cells", 24);         // cells across the diameter
+let dt = param("dt", 1.0e-5);           // time step (s)
+let ramp = param("ramp", 0.005);        // strain over which the wall speed ramps up (-)
+let vtk_every = param("vtk_every", 0.01); // strain between VTK snapshots (-)
+
+let mat = elastic(#{ young: E, poisson: nu, density: rho });
+let s = scene(#{ cell: D / cells, dt: dt, flip: 0.0 });
+s.add_disc(#{ center: [0.0, D / 2.0], radius: D / 2.0, material: mat });
+let bottom = s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0] });
+let top = s.add_wall(#{ point: [0.0, D], normal: [0.0, -1.0] });
+
+// The wall speed ramps up over `ramp` of strain (a sudden start sends a stress wave
+// through the disc; the ramp keeps the test quasi-static), then stays at `speed`.
+let t_ramp = ramp * D / speed;
+top.velocity = |t| {
+    let f = if t < t_ramp { 0.5 - 0.5 * cos(PI() * t / t_ramp) } else { 1.0 };
+    [0.0, -speed * f]
+};
+
+let strain = || top.travel / D;
+s.progress = |st| top.travel / D / strain_max;
+s.every(dt, |st| st.record(#{
+    strain_yy: top.travel / D,
+    stress_yy: st.mean_stress_yy,
+    wall_top_fy: top.normal_force,
+    wall_bottom_fy: bottom.normal_force,
+}));
+s.every(vtk_every * D / speed, |st| st.write_vtk());
+s.run_until(|st| top.travel / D >= strain_max);
+s.write_vtk();

@@ -1,0 +1,207 @@
+//! The output directory of a run: VTK series of points and walls, `history.csv`, plots.
+//! Builds the io layer's plain frames from the scene; every file is written whole
+//! (write, then rename), so a run that fails keeps valid files.
+
+use std::path::{Component, Path, PathBuf};
+use std::time::Instant;
+
+use crate::contact::Partner;
+use crate::error::{Error, Result};
+use crate::io::history::{History, Row};
+use crate::io::vtk::{ContactFrame, ParticleFrame, VtkSeries, WallFrame};
+use crate::scene::Scene;
+
+/// Seconds between two rewrites of `history.csv` during a run.
+const HISTORY_FLUSH_SECONDS: f64 = 2.0;
+
+pub struct Output {
+    dir: PathBuf,
+    history: History,
+    particles: VtkSeries,
+    walls: VtkSeries,
+    contacts: Option<VtkSeries>,
+    /// Write `contacts.pvd` with each VTK snapshot.
+    pub write_contacts: bool,
+    last_flush: Instant,
+    started: Instant,
+}
+
+impl Output {
+    /// Prepares `dir` (refusing a non-empty one unless `force`).
+    pub fn create(dir: &Path, force: bool) -> Result<Output> {
+        crate::io::atomic::prepare_output_dir(dir, force)?;
+        Ok(Output {
+            dir: dir.to_path_buf(),
+            history: History::new(dir.join("history.csv")),
+            particles: VtkSeries::new(dir, "particles")?,
+            walls: VtkSeries::new(dir, "walls")?,
+            contacts: None,
+            write_contacts: false,
+            last_flush: Instant::now(),
+            started: Instant::now(),
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// A file name inside the output directory; refuses absolute paths and `..`.
+    pub fn path_inside(&self, name: &str) -> Result<PathBuf> {
+        let p = Path::new(name);
+        let ok = !name.is_empty()
+            && p.components().all(|c| matches!(c, Component::Normal(_)));
+        if !ok {
+            return Err(Error::BadParameter {
+                name: "file".into(),
+                message: format!(
+                    "`{name}` must be a relative path inside the output directory (no `..`, not absolute)"
+                ),
+            });
+        }
+        let full = self.dir.join(p);
+        if let Some(parent) = full.parent() {
+            crate::io::atomic::ensure_dir(parent)?;
+        }
+        Ok(full)
+    }
+
+    /// Appends one history row: the base columns from the scene's last step, then `values`.
+    pub fn record(&mut self, scene: &Scene, values: Vec<(String, f64)>) -> Result<()> {
+        let mut row = Row::new(scene.step_count, scene.time, scene.settings.dt);
+        row.newton_iters = scene.last.newton_iterations;
+        row.contact_iters = scene.last.contact_iterations;
+        row.wall_s = self.started.elapsed().as_secs_f64();
+        row.values = values;
+        self.history.push(row)
+    }
+
+    /// Values of one history column so far (NaN where a row lacks it).
+    pub fn column(&self, name: &str) -> Result<Vec<f64>> {
+        self.history
+            .column(name)
+            .map(|c| c.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+            .ok_or_else(|| Error::BadParameter {
+                name: name.into(),
+                message: format!(
+                    "no history column `{name}`; columns: {}",
+                    self.history.columns().join(", ")
+                ),
+            })
+    }
+
+    /// Rewrites `history.csv` when the last rewrite is older than a few seconds.
+    pub fn maybe_flush(&mut self) -> Result<()> {
+        if self.last_flush.elapsed().as_secs_f64() >= HISTORY_FLUSH_SECONDS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<()> {
+        self.last_flush = Instant::now();
+        if self.history.is_empty() {
+            return Ok(());
+        }
+        self.history.flush()
+    }
+
+    /// Writes one VTK frame of the points and walls (and contacts when asked).
+    pub fn write_vtk(&mut self, scene: &Scene) -> Result<()> {
+        let step = scene.step_count;
+        self.particles.write(step, &particle_frame(scene))?;
+        self.walls.write(step, &wall_frame(scene))?;
+        if self.write_contacts {
+            if self.contacts.is_none() {
+                self.contacts = Some(VtkSeries::new(&self.dir, "contacts")?);
+            }
+            let f = contact_frame(scene);
+            self.contacts.as_mut().expect("created").write(step, &f)?;
+        }
+        Ok(())
+    }
+}
+
+/// All material points of the scene.
+pub fn particle_frame(scene: &Scene) -> ParticleFrame {
+    let n = scene.point_count();
+    let mut f = ParticleFrame {
+        time: scene.time,
+        ..Default::default()
+    };
+    f.position.reserve(n);
+    for b in &scene.bodies {
+        let p = &b.points;
+        for i in 0..p.len() {
+            f.position.push([p.position[i].x, p.position[i].y]);
+            f.body.push(b.id as u32);
+            f.velocity.push([p.velocity[i].x, p.velocity[i].y]);
+            f.displacement.push([p.displacement[i].x, p.displacement[i].y]);
+            let s = p.state[i].stress;
+            f.stress.push([s.xx, s.yy, s.xy, s.zz]);
+            f.von_mises.push(s.von_mises());
+            f.plastic_strain.push(p.state[i].eq_plastic_strain);
+            f.volume.push(p.volume[i]);
+        }
+    }
+    f
+}
+
+/// Walls as segments spanning the bodies' extent.
+pub fn wall_frame(scene: &Scene) -> WallFrame {
+    let mut lo = crate::math::Vec2::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = -lo;
+    for b in &scene.bodies {
+        let (l, h) = b.bounds();
+        lo = lo.inf(&l);
+        hi = hi.sup(&h);
+    }
+    let half = if lo.x.is_finite() {
+        0.6 * (hi - lo).norm()
+    } else {
+        1.0
+    };
+    let mut f = WallFrame {
+        time: scene.time,
+        ..Default::default()
+    };
+    for w in &scene.walls {
+        let t = crate::math::Vec2::new(-w.normal.y, w.normal.x);
+        let center = if lo.x.is_finite() {
+            let c = 0.5 * (lo + hi);
+            // Project the bodies' centre on the wall line.
+            c - w.distance(&c) * w.normal
+        } else {
+            w.point
+        };
+        let h = if w.draw_half_length > 0.0 { w.draw_half_length } else { half };
+        let a = center - h * t;
+        let b = center + h * t;
+        f.segments.push(([a.x, a.y], [b.x, b.y]));
+        f.force.push([w.force.x, w.force.y]);
+        f.id.push(w.id as u32);
+    }
+    f
+}
+
+/// Contacts of the last step that carry an impulse.
+pub fn contact_frame(scene: &Scene) -> ContactFrame {
+    let mut f = ContactFrame {
+        time: scene.time,
+        ..Default::default()
+    };
+    let h = scene.settings.dt;
+    for c in scene.contacts.iter().filter(|c| c.impulse[0] > 0.0) {
+        let x = scene.grid.node_position(c.node);
+        f.position.push([x.x, x.y]);
+        f.normal.push([c.normal.x, c.normal.y]);
+        f.normal_force.push(c.impulse[0] / h);
+        f.tangential_force.push(c.impulse[1] / h);
+        let a = match c.a {
+            Partner::Body { body, .. } => body as i64,
+            Partner::Wall { wall } => -1 - wall as i64,
+        };
+        f.bodies.push([a, c.b as i64]);
+    }
+    f
+}

@@ -1,0 +1,543 @@
+//! Registration of the scripting API: one function per exposed type.
+
+use std::sync::atomic::Ordering;
+
+use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext};
+
+use super::maps::*;
+use super::{Every, Progress, ScriptError, SharedRef};
+use crate::implicit::Kinematics;
+use crate::material::{LinearElastic, Material, VonMises};
+use crate::math::Vec2;
+use crate::output::Output;
+use crate::scene::{Scene, SolverSettings};
+
+/// Token that ends the script after `--plan` printed the plan.
+pub const PLAN_DONE: &str = "mpmcd-plan-done";
+
+/// A material built by `elastic(…)` or `von_mises(…)`.
+#[derive(Clone)]
+pub struct MaterialHandle(pub Material);
+
+/// The scene of the script (`scene(…)`); also the `st` passed to observers.
+#[derive(Clone)]
+pub struct SceneHandle(pub SharedRef);
+
+/// A wall of the scene.
+#[derive(Clone)]
+pub struct WallHandle {
+    sh: SharedRef,
+    id: usize,
+}
+
+/// A body of the scene.
+#[derive(Clone)]
+pub struct BodyHandle {
+    sh: SharedRef,
+    id: usize,
+}
+
+const ELASTIC_KEYS: &[&str] = &["young", "poisson", "density"];
+const VON_MISES_KEYS: &[&str] = &["young", "poisson", "density", "yield_stress", "hardening"];
+const SCENE_KEYS: &[&str] = &[
+    "cell",
+    "dt",
+    "theta",
+    "flip",
+    "kinematics",
+    "newton_tolerance",
+    "newton_max_iterations",
+    "contact_tolerance",
+    "contact_max_iterations",
+    "contact_relaxation",
+    "points_per_cell",
+    "gravity",
+    "friction",
+];
+const DISC_KEYS: &[&str] = &["center", "radius", "material", "velocity"];
+const WALL_KEYS: &[&str] = &["point", "normal", "friction", "velocity"];
+const PLOT_KEYS: &[&str] = &["file", "title", "x_label", "y_label", "series", "log_x", "log_y"];
+const SERIES_KEYS: &[&str] = &["label", "x", "y", "style"];
+
+fn with_scene<T>(sh: &SharedRef, f: impl FnOnce(&Scene) -> T) -> RResult<T> {
+    let b = sh.try_borrow().or_else(|_| err("the scene is busy (called from inside a step)"))?;
+    match b.scene.as_ref() {
+        Some(s) => Ok(f(s)),
+        None => err("no scene yet: call scene(#{ … }) first"),
+    }
+}
+
+fn with_scene_mut<T>(sh: &SharedRef, f: impl FnOnce(&mut Scene) -> RResult<T>) -> RResult<T> {
+    let mut b = sh
+        .try_borrow_mut()
+        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
+    match b.scene.as_mut() {
+        Some(s) => f(s),
+        None => err("no scene yet: call scene(#{ … }) first"),
+    }
+}
+
+/// The output directory, created on first use.
+fn with_output<T>(sh: &SharedRef, f: impl FnOnce(&mut Output, &Scene) -> crate::Result<T>) -> RResult<T> {
+    let mut b = sh
+        .try_borrow_mut()
+        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
+    let b = &mut *b;
+    if b.opts.plan_only {
+        return err("no output in --plan mode");
+    }
+    if b.output.is_none() {
+        let out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
+        b.output = Some(out);
+    }
+    let Some(scene) = b.scene.as_ref() else {
+        return err("no scene yet: call scene(#{ … }) first");
+    };
+    engine_result(f(b.output.as_mut().expect("created"), scene))
+}
+
+fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
+    let ctx = if plastic { "von_mises(#{ … })" } else { "elastic(#{ … })" };
+    check_keys(map, ctx, if plastic { VON_MISES_KEYS } else { ELASTIC_KEYS })?;
+    let e = engine_result(LinearElastic::new(
+        f64_req(map, "young", ctx)?,
+        f64_req(map, "poisson", ctx)?,
+        f64_or(map, "density", 1000.0)?,
+    ))?;
+    if !plastic {
+        return Ok(Material::LinearElastic(e));
+    }
+    Ok(Material::VonMises(engine_result(VonMises::new(
+        e,
+        f64_req(map, "yield_stress", ctx)?,
+        f64_or(map, "hardening", 0.0)?,
+    ))?))
+}
+
+fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
+    check_keys(map, "scene(#{ … })", SCENE_KEYS)?;
+    let d = SolverSettings::default();
+    let cell = f64_req(map, "cell", "scene(#{ … })")?;
+    let kin = match map.get("kinematics") {
+        None => d.kinematics,
+        Some(v) => match v.clone().into_string().ok().as_deref() {
+            Some("small") => Kinematics::Small,
+            Some("finite") => Kinematics::Finite,
+            _ => return err(format!("`kinematics` must be \"small\" or \"finite\", got {v}")),
+        },
+    };
+    let mut s = SolverSettings {
+        dt: f64_req(map, "dt", "scene(#{ … })")?,
+        theta: f64_or(map, "theta", d.theta)?,
+        flip: f64_or(map, "flip", d.flip)?,
+        kinematics: kin,
+        newton_tolerance: f64_or(map, "newton_tolerance", d.newton_tolerance)?,
+        newton_max_iterations: usize_or(map, "newton_max_iterations", d.newton_max_iterations)?,
+        contact: d.contact,
+        points_per_cell: usize_or(map, "points_per_cell", d.points_per_cell)?,
+    };
+    s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
+    s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
+    s.contact.relaxation = f64_or(map, "contact_relaxation", d.contact.relaxation)?;
+    let gravity = vec2_or(map, "gravity", Vec2::zeros())?;
+    let friction = f64_or(map, "friction", 0.0)?;
+    Ok((cell, s, gravity, friction))
+}
+
+fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dynamic> {
+    let mut b = sh.try_borrow_mut().or_else(|_| err("param() inside a step"))?;
+    let set = b
+        .params
+        .sets
+        .iter()
+        .rev()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v.clone());
+    let value = match set {
+        None => default,
+        Some(text) => {
+            let t = text.trim();
+            if default.is_int() {
+                Dynamic::from(t.parse::<i64>().or_else(|_| {
+                    err(format!("--set {name}={text}: expected an integer (the default is {default})"))
+                })?)
+            } else if default.is_float() {
+                Dynamic::from(t.parse::<f64>().or_else(|_| {
+                    err(format!("--set {name}={text}: expected a number (the default is {default})"))
+                })?)
+            } else if default.is_bool() {
+                Dynamic::from(t.parse::<bool>().or_else(|_| {
+                    err(format!("--set {name}={text}: expected true or false"))
+                })?)
+            } else if default.is_string() {
+                Dynamic::from(t.to_string())
+            } else {
+                return err(format!(
+                    "param(\"{name}\", …): the default must be an integer, number, bool or string"
+                ));
+            }
+        }
+    };
+    if !b.params.resolved.iter().any(|(k, _)| k == name) {
+        b.params.resolved.push((name.to_string(), value.to_string()));
+    }
+    Ok(value)
+}
+
+fn plan_details(s: &Scene) -> Vec<(String, String)> {
+    let mut d = s.plan().describe();
+    let nodes_est: usize = s
+        .bodies
+        .iter()
+        .map(|b| {
+            let (lo, hi) = b.bounds();
+            let w = ((hi - lo) / s.grid.cell).add_scalar(4.0);
+            (w.x * w.y * 0.8) as usize
+        })
+        .sum();
+    d.push(("bodies".into(), s.bodies.len().to_string()));
+    d.push(("material points".into(), s.point_count().to_string()));
+    d.push(("grid nodes (estimate)".into(), nodes_est.to_string()));
+    d.push(("walls".into(), s.walls.len().to_string()));
+    d.push(("cell (m)".into(), format!("{:e}", s.grid.cell)));
+    d.push(("dt (s)".into(), format!("{:e}", s.settings.dt)));
+    d.push((
+        "dt / explicit limit cell/c_p".into(),
+        format!("{:.2}", s.settings.dt / s.explicit_limit()),
+    ));
+    d
+}
+
+/// Prints the plan (for `--plan`).
+fn print_plan(s: &Scene, estimate_steps: Option<f64>) {
+    println!("mpmcd plan");
+    println!("  stages: {}", s.plan().stages().iter().map(|x| x.name()).collect::<Vec<_>>().join(" → "));
+    for (k, v) in plan_details(s) {
+        println!("  {k:36} {v}");
+    }
+    if let Some(n) = estimate_steps {
+        println!("  {:36} {}", "steps (estimate)", n.round());
+    }
+}
+
+fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResult<()> {
+    let sh = h.0.clone();
+    let plan_only = sh.borrow().opts.plan_only;
+    if plan_only {
+        with_scene(&sh, |s| print_plan(s, None))?;
+        return super::terminate(PLAN_DONE);
+    }
+    // Output directory and run.ron (status running) before the first step.
+    with_output(&sh, |_, _| Ok(()))?;
+    {
+        let mut b = sh.borrow_mut();
+        let b = &mut *b;
+        let scene = b.scene.as_ref().expect("scene exists");
+        let mut info = crate::io::run_info::RunInfo::new(&b.opts.script, b.script_text.as_bytes());
+        info.parameters = b.params.resolved.clone();
+        info.plan.stages = scene.plan().stages().iter().map(|s| s.name().to_string()).collect();
+        info.plan.details = plan_details(scene);
+        info.threads = b.opts.threads;
+        if let Some(out) = b.output.as_ref() {
+            engine_result(info.write(out.dir()))?;
+        }
+        b.run_info = Some(info);
+    }
+    loop {
+        // Observers due at the current time.
+        let due: Vec<FnPtr> = {
+            let mut b = sh.borrow_mut();
+            let t = b.scene.as_ref().map(|s| s.time).unwrap_or(0.0);
+            let dt = b.scene.as_ref().map(|s| s.settings.dt).unwrap_or(0.0);
+            let mut due = Vec::new();
+            for e in b.every.iter_mut() {
+                // Half a step of slack so that round-off in t does not skip an observation.
+                if t + 0.5 * dt >= e.next {
+                    due.push(e.f.clone());
+                    while e.next <= t + 0.5 * dt {
+                        e.next += e.interval;
+                    }
+                }
+            }
+            due
+        };
+        for f in due {
+            let _ = f.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+        }
+        let done = pred.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+        let Some(done) = done.clone().try_cast::<bool>() else {
+            return err(format!("run_until's closure must return true or false, got {}", done.type_name()));
+        };
+        if done {
+            break;
+        }
+        if sh.borrow().interrupt.load(Ordering::SeqCst) {
+            let step = with_scene(&sh, |s| s.step_count)?;
+            let _ = with_output(&sh, |o, s| o.write_vtk(s));
+            sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!("stopped by the user at step {step}")));
+            return err("interrupted");
+        }
+        // Wall velocities from the script's closures (evaluated at the start of the step).
+        let motions: Vec<(usize, FnPtr)> = sh.borrow().motions.clone();
+        if !motions.is_empty() {
+            let t = with_scene(&sh, |s| s.time)?;
+            for (id, f) in motions {
+                let v = f.call_within_context::<Dynamic>(&ctx, (t,))?;
+                let v = as_vec2(&v, "wall velocity")?;
+                with_scene_mut(&sh, |s| {
+                    s.walls[id].velocity = v;
+                    Ok(())
+                })?;
+            }
+        }
+        let stepped = {
+            let mut b = sh.borrow_mut();
+            b.scene.as_mut().expect("scene").step()
+        };
+        if let Err(e) = stepped {
+            // Keep what was written valid and add the last good state? The scene may be
+            // half-updated, so only flush what is already recorded.
+            let _ = with_output(&sh, |o, _| o.flush());
+            sh.borrow_mut().failure = Some(ScriptError::Run(e.to_string()));
+            return err(e.to_string());
+        }
+        let progress = sh.borrow().progress.clone();
+        let mut pr = with_scene(&sh, |s| Progress {
+            time: s.time,
+            step: s.step_count,
+            fraction: None,
+            message: String::new(),
+        })?;
+        if let Some(f) = progress {
+            let v = f.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+            if let Some(m) = v.clone().try_cast::<Map>() {
+                if let Some(x) = m.get("fraction") {
+                    pr.fraction = Some(as_f64(x, "fraction")?);
+                }
+                if let Some(x) = m.get("message") {
+                    pr.message = x.to_string();
+                }
+            } else {
+                pr.fraction = Some(as_f64(&v, "progress")?);
+            }
+        }
+        {
+            let mut b = sh.borrow_mut();
+            (b.sink)(&pr);
+        }
+        let _ = with_output(&sh, |o, _| o.maybe_flush());
+    }
+    with_output(&sh, |o, _| o.flush())?;
+    Ok(())
+}
+
+fn record(h: &mut SceneHandle, map: Map) -> RResult<()> {
+    let mut values = Vec::with_capacity(map.len());
+    for (k, v) in map.iter() {
+        values.push((k.to_string(), as_f64(v, k.as_str())?));
+    }
+    with_output(&h.0, move |o, s| o.record(s, values))
+}
+
+fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
+    use crate::io::plot::{Axes, Series, SeriesStyle};
+    check_keys(&map, "plot(#{ … })", PLOT_KEYS)?;
+    let file = map
+        .get("file")
+        .map(|v| v.to_string())
+        .ok_or_else(|| err::<()>("plot(#{ … }) needs `file`").unwrap_err())?;
+    let text = |k: &str| map.get(k).map(|v| v.to_string()).unwrap_or_default();
+    let Some(series) = map.get("series").and_then(|v| v.clone().try_cast::<Array>()) else {
+        return err("plot(#{ … }) needs `series`: an array of #{ label, x, y }");
+    };
+    let mut out = Vec::new();
+    for s in series {
+        let Some(m) = s.try_cast::<Map>() else {
+            return err("each plot series must be a map #{ label, x, y, style }");
+        };
+        check_keys(&m, "a plot series", SERIES_KEYS)?;
+        let x = as_f64_array(m.get("x").unwrap_or(&Dynamic::UNIT), "x")?;
+        let y = as_f64_array(m.get("y").unwrap_or(&Dynamic::UNIT), "y")?;
+        if x.len() != y.len() {
+            return err(format!("plot series: x has {} values but y has {}", x.len(), y.len()));
+        }
+        let style = match m.get("style").map(|v| v.to_string()).as_deref() {
+            None | Some("line") => SeriesStyle::Line,
+            Some("markers") => SeriesStyle::Markers,
+            Some("line_markers") => SeriesStyle::LineAndMarkers,
+            Some("dashed") => SeriesStyle::Dashed,
+            Some(o) => return err(format!("plot style `{o}`: allowed line, markers, line_markers, dashed")),
+        };
+        let label = m.get("label").map(|v| v.to_string()).unwrap_or_default();
+        out.push(Series::new(label, x.into_iter().zip(y).collect(), style));
+    }
+    let axes = Axes {
+        log_x: map.get("log_x").and_then(|v| v.as_bool().ok()).unwrap_or(false),
+        log_y: map.get("log_y").and_then(|v| v.as_bool().ok()).unwrap_or(false),
+        ..Default::default()
+    };
+    let (title, xl, yl) = (text("title"), text("x_label"), text("y_label"));
+    with_output(&h.0, move |o, _| {
+        let path = o.path_inside(&file)?;
+        crate::io::plot::line_plot(&path, &title, &xl, &yl, &out, axes)
+    })
+}
+
+fn history_column(h: &mut SceneHandle, name: &str) -> RResult<Array> {
+    let n = name.to_string();
+    with_output(&h.0, move |o, _| o.column(&n)).map(|v| v.into_iter().map(Dynamic::from).collect())
+}
+
+pub fn register(engine: &mut Engine, shared: &SharedRef) {
+    engine.register_type_with_name::<MaterialHandle>("Material");
+    engine.register_type_with_name::<SceneHandle>("Scene");
+    engine.register_type_with_name::<WallHandle>("Wall");
+    engine.register_type_with_name::<BodyHandle>("Body");
+
+    let sh = shared.clone();
+    engine.register_fn("param", move |name: &str, default: Dynamic| param(&sh, name, default));
+    engine.register_fn("elastic", |m: Map| material_from(&m, false).map(MaterialHandle));
+    engine.register_fn("von_mises", |m: Map| material_from(&m, true).map(MaterialHandle));
+    engine.register_get("p_wave_speed", |m: &mut MaterialHandle| m.0.p_wave_speed());
+    engine.register_get("young", |m: &mut MaterialHandle| m.0.elastic().young);
+    engine.register_get("poisson", |m: &mut MaterialHandle| m.0.elastic().poisson);
+
+    let sh = shared.clone();
+    engine.register_fn("scene", move |m: Map| -> RResult<SceneHandle> {
+        let (cell, settings, gravity, friction) = settings_from(&m)?;
+        let mut b = sh.borrow_mut();
+        if b.scene.is_some() {
+            return err("a script builds one scene: scene(#{ … }) was already called");
+        }
+        let mut s = engine_result(Scene::new(cell, settings))?;
+        s.gravity = gravity;
+        s.friction = engine_result(crate::error::check_range("friction", friction, Some((0.0, true)), None, ""))?;
+        b.scene = Some(s);
+        Ok(SceneHandle(sh.clone()))
+    });
+
+    // --- scene building
+    engine.register_fn("add_disc", |h: &mut SceneHandle, m: Map| -> RResult<BodyHandle> {
+        check_keys(&m, "add_disc(#{ … })", DISC_KEYS)?;
+        let center = vec2_req(&m, "center", "add_disc(#{ … })")?;
+        let radius = f64_req(&m, "radius", "add_disc(#{ … })")?;
+        let velocity = vec2_or(&m, "velocity", Vec2::zeros())?;
+        let Some(mat) = m.get("material").and_then(|v| v.clone().try_cast::<MaterialHandle>()) else {
+            return err("add_disc(#{ … }) needs `material`: a value from elastic(…) or von_mises(…)");
+        };
+        let id = with_scene_mut(&h.0, |s| {
+            let mi = match s.materials.iter().position(|x| *x == mat.0) {
+                Some(i) => i,
+                None => s.add_material(mat.0.clone()),
+            };
+            engine_result(s.add_disc(center, radius, mi, velocity))
+        })?;
+        Ok(BodyHandle { sh: h.0.clone(), id })
+    });
+    engine.register_fn("add_wall", |h: &mut SceneHandle, m: Map| -> RResult<WallHandle> {
+        check_keys(&m, "add_wall(#{ … })", WALL_KEYS)?;
+        let point = vec2_req(&m, "point", "add_wall(#{ … })")?;
+        let normal = vec2_req(&m, "normal", "add_wall(#{ … })")?;
+        let friction = f64_or(&m, "friction", 0.0)?;
+        let id = with_scene_mut(&h.0, |s| engine_result(s.add_wall(point, normal, friction)))?;
+        let w = WallHandle { sh: h.0.clone(), id };
+        if let Some(v) = m.get("velocity") {
+            set_wall_velocity(&w, v.clone())?;
+        }
+        Ok(w)
+    });
+    engine.register_fn("every", |h: &mut SceneHandle, interval: Dynamic, f: FnPtr| -> RResult<()> {
+        let iv = as_f64(&interval, "every(interval, …)")?;
+        if !(iv > 0.0 && iv.is_finite()) {
+            return err(format!("every(interval, …): interval = {iv} s is out of range: allowed (0, inf) s"));
+        }
+        let t = with_scene(&h.0, |s| s.time)?;
+        h.0.borrow_mut().every.push(Every { interval: iv, next: t, f });
+        Ok(())
+    });
+    engine.register_fn("run_until", run_until);
+    engine.register_fn("record", record);
+    engine.register_fn("write_vtk", |h: &mut SceneHandle| with_output(&h.0, |o, s| o.write_vtk(s)));
+    engine.register_fn("plot", plot);
+    engine.register_fn("history", history_column);
+    engine.register_set("progress", |h: &mut SceneHandle, f: FnPtr| {
+        h.0.borrow_mut().progress = Some(f);
+    });
+    engine.register_fn("wall", |h: &mut SceneHandle, i: i64| -> RResult<WallHandle> {
+        let n = with_scene(&h.0, |s| s.walls.len())?;
+        if i < 0 || i as usize >= n {
+            return err(format!("wall({i}): allowed 0 to {}", n as i64 - 1));
+        }
+        Ok(WallHandle { sh: h.0.clone(), id: i as usize })
+    });
+    engine.register_fn("body", |h: &mut SceneHandle, i: i64| -> RResult<BodyHandle> {
+        let n = with_scene(&h.0, |s| s.bodies.len())?;
+        if i < 0 || i as usize >= n {
+            return err(format!("body({i}): allowed 0 to {}", n as i64 - 1));
+        }
+        Ok(BodyHandle { sh: h.0.clone(), id: i as usize })
+    });
+
+    // --- scene state (read in observers)
+    engine.register_get("time", |h: &mut SceneHandle| with_scene(&h.0, |s| s.time));
+    engine.register_get("step", |h: &mut SceneHandle| with_scene(&h.0, |s| s.step_count as i64));
+    engine.register_get("dt", |h: &mut SceneHandle| with_scene(&h.0, |s| s.settings.dt));
+    engine.register_get("cell", |h: &mut SceneHandle| with_scene(&h.0, |s| s.grid.cell));
+    engine.register_get("explicit_limit", |h: &mut SceneHandle| with_scene(&h.0, |s| s.explicit_limit()));
+    engine.register_get("point_count", |h: &mut SceneHandle| with_scene(&h.0, |s| s.point_count() as i64));
+    engine.register_get("body_count", |h: &mut SceneHandle| with_scene(&h.0, |s| s.bodies.len() as i64));
+    engine.register_get("kinetic_energy", |h: &mut SceneHandle| with_scene(&h.0, |s| s.kinetic_energy()));
+    engine.register_get("newton_iters", |h: &mut SceneHandle| with_scene(&h.0, |s| s.last.newton_iterations as i64));
+    engine.register_get("contact_iters", |h: &mut SceneHandle| with_scene(&h.0, |s| s.last.contact_iterations as i64));
+    engine.register_get("mean_stress_yy", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| -crate::measure::mean_stress(s)[(1, 1)])
+    });
+    engine.register_get("mean_stress_xx", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| -crate::measure::mean_stress(s)[(0, 0)])
+    });
+    engine.register_get("plastic_fraction", |h: &mut SceneHandle| {
+        with_scene(&h.0, crate::measure::plastic_fraction)
+    });
+
+    // --- walls
+    engine.register_set("velocity", |w: &mut WallHandle, v: Dynamic| set_wall_velocity(w, v));
+    engine.register_get("velocity", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].velocity)));
+    engine.register_get("force", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].force)));
+    engine.register_get("normal_force", |w: &mut WallHandle| with_scene(&w.sh, |s| s.walls[w.id].normal_force()));
+    engine.register_get("travel", |w: &mut WallHandle| with_scene(&w.sh, |s| s.walls[w.id].travel));
+    engine.register_get("point", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].point)));
+    engine.register_get("normal", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].normal)));
+    engine.register_get("id", |w: &mut WallHandle| w.id as i64);
+
+    // --- bodies
+    engine.register_get("id", |b: &mut BodyHandle| b.id as i64);
+    engine.register_get("center", |b: &mut BodyHandle| with_scene(&b.sh, |s| to_array(s.bodies[b.id].center_of_mass())));
+    engine.register_get("mass", |b: &mut BodyHandle| with_scene(&b.sh, |s| s.bodies[b.id].mass()));
+    engine.register_get("volume", |b: &mut BodyHandle| with_scene(&b.sh, |s| s.bodies[b.id].volume()));
+    engine.register_get("velocity", |b: &mut BodyHandle| {
+        with_scene(&b.sh, |s| {
+            let bd = &s.bodies[b.id];
+            to_array(bd.momentum() / bd.mass())
+        })
+    });
+    engine.register_get("mean_stress_yy", |b: &mut BodyHandle| {
+        with_scene(&b.sh, |s| -s.bodies[b.id].mean_stress()[(1, 1)])
+    });
+}
+
+/// A wall velocity is either a constant `[vx, vy]` (m/s) or a closure `|t| [vx, vy]`.
+fn set_wall_velocity(w: &WallHandle, v: Dynamic) -> RResult<()> {
+    if let Some(f) = v.clone().try_cast::<FnPtr>() {
+        let mut b = w.sh.borrow_mut();
+        b.motions.retain(|(id, _)| *id != w.id);
+        b.motions.push((w.id, f));
+        return Ok(());
+    }
+    let vel = as_vec2(&v, "velocity")?;
+    w.sh.borrow_mut().motions.retain(|(id, _)| *id != w.id);
+    with_scene_mut(&w.sh, |s| {
+        s.walls[w.id].velocity = vel;
+        Ok(())
+    })
+}
+

@@ -1,0 +1,337 @@
+//! Rhai bindings: the only place that knows Rhai. A script builds a scene with materials,
+//! discs and walls, schedules observers with `every`, records history rows, and runs with
+//! `run_until`; wall velocities are Rhai closures, so a loading path needs no recompiling.
+//! See docs/scripting.md for every function, key, unit and default.
+
+mod api;
+pub mod maps;
+
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use rhai::{Engine, EvalAltResult, FnPtr, Position};
+
+use crate::io::run_info::RunInfo;
+use crate::output::Output;
+use crate::scene::Scene;
+
+/// Sandbox limits of the script engine (CLI-overridable).
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Rhai operations for the whole run, callbacks included.
+    pub max_operations: u64,
+    pub max_call_levels: usize,
+    pub max_string_size: usize,
+    pub max_array_size: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_operations: 20_000_000_000,
+            max_call_levels: 64,
+            max_string_size: 1 << 20,
+            max_array_size: 10_000_000,
+        }
+    }
+}
+
+/// How to run a script.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    pub script: PathBuf,
+    /// `--set NAME=VALUE` pairs.
+    pub sets: Vec<(String, String)>,
+    /// Output directory (default `out/<script stem>/`).
+    pub out: Option<PathBuf>,
+    /// Overwrite a non-empty output directory.
+    pub force: bool,
+    /// Print the plan and the work estimate, do not step.
+    pub plan_only: bool,
+    pub limits: Limits,
+    /// Worker threads (recorded in run.ron).
+    pub threads: usize,
+}
+
+/// What the progress bar shows.
+#[derive(Clone, Debug, Default)]
+pub struct Progress {
+    pub time: f64,
+    pub step: u64,
+    /// Fraction done in [0, 1], when the script gives one (`s.progress = |st| …`).
+    pub fraction: Option<f64>,
+    /// Extra text from the script's progress closure.
+    pub message: String,
+}
+
+/// How a script ended.
+#[derive(Debug)]
+pub enum Outcome {
+    Finished { steps: u64, out_dir: Option<PathBuf> },
+    Planned,
+}
+
+/// Why a script did not finish; each maps to an exit status.
+#[derive(Debug)]
+pub enum ScriptError {
+    /// Bad command line (exit 2).
+    Usage(String),
+    /// Error in the script: syntax, type, unknown key, out-of-range parameter (exit 2).
+    Script(String),
+    /// The simulation failed; what was written stays valid (exit 1).
+    Run(String),
+    /// Ctrl-C (exit 130).
+    Interrupted(String),
+}
+
+impl ScriptError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            ScriptError::Usage(_) | ScriptError::Script(_) => 2,
+            ScriptError::Run(_) => 1,
+            ScriptError::Interrupted(_) => 130,
+        }
+    }
+
+    pub fn message(&self) -> &str {
+        match self {
+            ScriptError::Usage(m)
+            | ScriptError::Script(m)
+            | ScriptError::Run(m)
+            | ScriptError::Interrupted(m) => m,
+        }
+    }
+}
+
+/// One `every(interval, fn)` observer.
+pub(crate) struct Every {
+    pub interval: f64,
+    pub next: f64,
+    pub f: FnPtr,
+}
+
+/// Parameters from `param(name, default)` and `--set`.
+#[derive(Default)]
+pub(crate) struct Params {
+    pub sets: Vec<(String, String)>,
+    /// Resolved values in first-use order.
+    pub resolved: Vec<(String, String)>,
+}
+
+/// Everything a script's handles share.
+pub(crate) struct Shared {
+    pub scene: Option<Scene>,
+    pub output: Option<Output>,
+    pub every: Vec<Every>,
+    pub motions: Vec<(usize, FnPtr)>,
+    pub progress: Option<FnPtr>,
+    pub params: Params,
+    pub opts: RunOptions,
+    pub out_dir: PathBuf,
+    pub script_text: String,
+    pub sink: Box<dyn FnMut(&Progress)>,
+    pub interrupt: Arc<AtomicBool>,
+    /// Set when a run failure (not a script error) aborted the script.
+    pub failure: Option<ScriptError>,
+    pub started: std::time::Instant,
+    pub run_info: Option<RunInfo>,
+}
+
+pub(crate) type SharedRef = Rc<RefCell<Shared>>;
+
+/// Names used as `param("NAME", …)` with a literal name in the script text.
+pub fn declared_params(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("param(") {
+        rest = &rest[i + 6..];
+        let t = rest.trim_start();
+        if let Some(stripped) = t.strip_prefix('"') {
+            if let Some(end) = stripped.find('"') {
+                let name = stripped[..end].to_string();
+                if !out.contains(&name) {
+                    out.push(name);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Default output directory: `out/<script stem>/`.
+pub fn default_out_dir(script: &Path) -> PathBuf {
+    let stem = script
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "run".into());
+    PathBuf::from("out").join(stem)
+}
+
+/// Strips Rhai's own " (line L, position P)" suffix: the position is printed up front.
+fn strip_position(msg: &str) -> String {
+    if let Some(i) = msg.rfind(" (line ") {
+        if msg.ends_with(')') {
+            return msg[..i].to_string();
+        }
+    }
+    msg.to_string()
+}
+
+/// `file:line:column: message` for a Rhai error.
+pub fn format_error(file: &Path, e: &EvalAltResult) -> String {
+    // Errors inside functions and closures: report the innermost position.
+    let mut inner = e;
+    let mut pos = e.position();
+    while let EvalAltResult::ErrorInFunctionCall(_, _, ie, p) = inner {
+        if !p.is_none() {
+            pos = *p;
+        }
+        inner = ie;
+        if !inner.position().is_none() {
+            pos = inner.position();
+        }
+    }
+    let msg = match inner {
+        EvalAltResult::ErrorRuntime(d, _) => d.to_string(),
+        other => strip_position(&other.to_string()),
+    };
+    let file = file.display();
+    match (pos.line(), pos.position()) {
+        (Some(l), Some(c)) => format!("{file}:{l}:{c}: {msg}"),
+        (Some(l), None) => format!("{file}:{l}: {msg}"),
+        _ => format!("{file}: {msg}"),
+    }
+}
+
+/// Builds the sandboxed engine with the mpmcd API registered.
+pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
+    let mut engine = Engine::new();
+    engine.set_max_operations(limits.max_operations);
+    engine.set_max_call_levels(limits.max_call_levels);
+    engine.set_max_string_size(limits.max_string_size);
+    engine.set_max_array_size(limits.max_array_size);
+    engine.set_max_map_size(100_000);
+    engine.set_max_expr_depths(256, 128);
+    // No file access from scripts: no module imports, no eval of generated code.
+    engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
+    engine.disable_symbol("eval");
+    api::register(&mut engine, shared);
+    engine
+}
+
+/// Runs a script to the end.
+pub fn run(
+    opts: RunOptions,
+    sink: Box<dyn FnMut(&Progress)>,
+    interrupt: Arc<AtomicBool>,
+) -> Result<Outcome, ScriptError> {
+    let text = std::fs::read_to_string(&opts.script).map_err(|e| {
+        ScriptError::Usage(format!("cannot read script {}: {e}", opts.script.display()))
+    })?;
+    let declared = declared_params(&text);
+    for (k, _) in &opts.sets {
+        if !declared.contains(k) {
+            let hint = maps::suggestion(k, declared.iter().map(|s| s.as_str()))
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(ScriptError::Usage(format!(
+                "unknown --set name `{k}`{hint}; the script's parameters are: {}",
+                if declared.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    declared.join(", ")
+                }
+            )));
+        }
+    }
+    let out_dir = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out_dir(&opts.script));
+    let limits = opts.limits;
+    let plan_only = opts.plan_only;
+    let shared: SharedRef = Rc::new(RefCell::new(Shared {
+        scene: None,
+        output: None,
+        every: Vec::new(),
+        motions: Vec::new(),
+        progress: None,
+        params: Params {
+            sets: opts.sets.clone(),
+            resolved: Vec::new(),
+        },
+        opts: opts.clone(),
+        out_dir,
+        script_text: text.clone(),
+        sink,
+        interrupt,
+        failure: None,
+        started: std::time::Instant::now(),
+        run_info: None,
+    }));
+    let engine = build_engine(&shared, &limits);
+    let ast = engine
+        .compile(&text)
+        .map_err(|e| ScriptError::Script(format_error(&opts.script, &e.into())))?;
+    let result = engine.run_ast(&ast);
+    let mut sh = shared.borrow_mut();
+    let finish = |sh: &mut Shared, status: crate::io::run_info::RunStatus| {
+        let wall = sh.started.elapsed().as_secs_f64();
+        if let (Some(out), Some(info)) = (sh.output.as_mut(), sh.run_info.as_mut()) {
+            info.status = status;
+            info.wall_time_s = wall;
+            let _ = out.flush();
+            let _ = info.write(out.dir());
+        }
+    };
+    match result {
+        Ok(()) => {
+            if plan_only {
+                return Ok(Outcome::Planned);
+            }
+            if let Some(out) = sh.output.as_mut() {
+                out.flush()
+                    .map_err(|e| ScriptError::Run(e.to_string()))?;
+            }
+            finish(&mut sh, crate::io::run_info::RunStatus::Finished);
+            let steps = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+            Ok(Outcome::Finished {
+                steps,
+                out_dir: sh.output.as_ref().map(|o| o.dir().to_path_buf()),
+            })
+        }
+        Err(e) => {
+            if let EvalAltResult::ErrorTerminated(tok, _) = &*e {
+                if tok.to_string() == api::PLAN_DONE {
+                    return Ok(Outcome::Planned);
+                }
+            }
+            if let Some(f) = sh.failure.take() {
+                let status = match &f {
+                    ScriptError::Interrupted(m) => {
+                        crate::io::run_info::RunStatus::Failed(format!("interrupted: {m}"))
+                    }
+                    other => crate::io::run_info::RunStatus::Failed(other.message().to_string()),
+                };
+                finish(&mut sh, status);
+                return Err(f);
+            }
+            let msg = format_error(&opts.script, &e);
+            finish(
+                &mut sh,
+                crate::io::run_info::RunStatus::Failed(msg.clone()),
+            );
+            Err(ScriptError::Script(msg))
+        }
+    }
+}
+
+pub(crate) fn terminate<T>(token: &str) -> Result<T, Box<EvalAltResult>> {
+    Err(Box::new(EvalAltResult::ErrorTerminated(
+        rhai::Dynamic::from(token.to_string()),
+        Position::NONE,
+    )))
+}
