@@ -5,6 +5,7 @@
 //! forces of plane strain are per metre of thickness (N/m).
 
 pub mod error;
+pub mod io;
 pub mod material;
 pub mod math;
 

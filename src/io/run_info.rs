@@ -1,0 +1,162 @@
+//! `run.ron`: what was run, with which parameters and plan, and how it ended.
+//!
+//! The engine writes it at the start (status [`RunStatus::Running`]) and again at the
+//! end ([`RunStatus::Finished`] or [`RunStatus::Failed`]), so a crashed run is
+//! recognisable by a `Running` status.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::atomic::write_atomic;
+use crate::error::{Error, Result};
+
+/// File name inside the output directory.
+pub const RUN_INFO_FILE: &str = "run.ron";
+
+/// How the run stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum RunStatus {
+    /// Started and not ended (or killed before it could say so).
+    Running,
+    /// Reached its end condition.
+    Finished,
+    /// Stopped by an error; the message says why (what was written stays valid).
+    Failed(String),
+}
+
+impl std::fmt::Display for RunStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunStatus::Running => f.write_str("running"),
+            RunStatus::Finished => f.write_str("finished"),
+            RunStatus::Failed(m) => write!(f, "failed: {m}"),
+        }
+    }
+}
+
+/// The effects plan as recorded: which stages run, and free-form details
+/// (estimated points, nodes, steps, ...).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanInfo {
+    /// Names of the stages that run, in pipeline order.
+    pub stages: Vec<String>,
+    /// `(what, value)` details.
+    pub details: Vec<(String, String)>,
+}
+
+/// Contents of `run.ron`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// mpmcd version that ran (`CARGO_PKG_VERSION`).
+    pub version: String,
+    /// Script path as given on the command line.
+    pub script: PathBuf,
+    /// FNV-1a 64-bit hash of the script bytes, 16 lowercase hex digits.
+    pub script_hash: String,
+    /// Resolved script parameters `(name, value)`, defaults and `--set` alike.
+    pub parameters: Vec<(String, String)>,
+    /// The effects plan.
+    pub plan: PlanInfo,
+    /// Worker threads.
+    pub threads: usize,
+    /// Wall-clock time of the run so far (s).
+    pub wall_time_s: f64,
+    /// How the run stands.
+    pub status: RunStatus,
+}
+
+/// FNV-1a, 64 bit: a small stable hash to recognise a script (not cryptographic).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// [`fnv1a64`] as 16 lowercase hex digits.
+pub fn script_hash(bytes: &[u8]) -> String {
+    format!("{:016x}", fnv1a64(bytes))
+}
+
+impl RunInfo {
+    /// A running record for `script` (its bytes give the hash); parameters, plan,
+    /// threads are filled in by the caller.
+    pub fn new(script: impl AsRef<Path>, script_bytes: &[u8]) -> RunInfo {
+        RunInfo {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            script: script.as_ref().to_path_buf(),
+            script_hash: script_hash(script_bytes),
+            parameters: Vec::new(),
+            plan: PlanInfo::default(),
+            threads: 1,
+            wall_time_s: 0.0,
+            status: RunStatus::Running,
+        }
+    }
+
+    /// The RON text (pretty).
+    pub fn to_ron(&self) -> Result<String> {
+        let cfg = ron::ser::PrettyConfig::new().struct_names(true);
+        let mut s = ron::ser::to_string_pretty(self, cfg)
+            .map_err(|e| Error::Format(format!("run.ron: {e}")))?;
+        s.push('\n');
+        Ok(s)
+    }
+
+    /// Writes `DIR/run.ron` atomically.
+    pub fn write(&self, dir: impl AsRef<Path>) -> Result<()> {
+        write_atomic(dir.as_ref().join(RUN_INFO_FILE), self.to_ron()?.as_bytes())
+    }
+
+    /// Reads `DIR/run.ron`.
+    pub fn read(dir: impl AsRef<Path>) -> Result<RunInfo> {
+        let path = dir.as_ref().join(RUN_INFO_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        ron::from_str(&text).map_err(|e| Error::Format(format!("{}: {e}", path.display())))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv1a_reference_values() {
+        // Published FNV-1a 64 test vectors.
+        assert_eq!(fnv1a64(b""), 0xcbf29ce484222325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63dc4c8601ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x85944171f73967e8);
+        assert_eq!(script_hash(b"a"), "af63dc4c8601ec8c");
+    }
+
+    #[test]
+    fn run_info_round_trip() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut info = RunInfo::new("scripts/single_disc.rhai", b"let x = 1;");
+        info.parameters = vec![("H".into(), "1000000.0".into())];
+        info.plan = PlanInfo {
+            stages: vec!["p2g".into(), "free_motion".into(), "contact".into()],
+            details: vec![("points".into(), "2821".into())],
+        };
+        info.threads = 2;
+        info.write(tmp.path()).unwrap();
+        assert_eq!(RunInfo::read(tmp.path()).unwrap(), info);
+
+        info.wall_time_s = 12.5;
+        info.status = RunStatus::Failed("step 3: \"contact\" did not converge".into());
+        info.write(tmp.path()).unwrap();
+        let text = std::fs::read_to_string(tmp.path().join(RUN_INFO_FILE)).unwrap();
+        assert!(text.contains("RunInfo("), "{text}");
+        assert!(text.contains("Failed("), "{text}");
+        let back = RunInfo::read(tmp.path()).unwrap();
+        assert_eq!(back, info);
+        assert_eq!(
+            back.status.to_string(),
+            "failed: step 3: \"contact\" did not converge"
+        );
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 1);
+    }
+}
