@@ -5,6 +5,8 @@
 //! forces of plane strain are per metre of thickness (N/m).
 
 pub mod error;
+pub mod fit;
+pub mod generate;
 pub mod material;
 pub mod math;
 

@@ -1,0 +1,13 @@
+//! Pre-processing: geometry that scenes are built from.
+//!
+//! [`packing`] makes the polydisperse, jammed, isotropic disc packings that the paper's
+//! uniaxial compaction starts from (paper §4: 300 discs, diameters "uniform by volume
+//! fraction" in [2, 4] mm, prepared by DEM). It is pure geometry and knows nothing of the
+//! MPM engine. All lengths are in metres.
+
+pub mod packing;
+
+pub use packing::{
+    diameter_cdf, diameter_quantile, sample_diameters, Contact, Coordination, Disc, Other, Packing,
+    PackingInfo, PackingSpec, Side,
+};
