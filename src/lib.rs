@@ -7,6 +7,8 @@
 pub mod body;
 pub mod contact;
 pub mod error;
+pub mod fit;
+pub mod generate;
 pub mod grid;
 pub mod implicit;
 pub mod io;
