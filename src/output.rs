@@ -49,8 +49,7 @@ impl Output {
     /// A file name inside the output directory; refuses absolute paths and `..`.
     pub fn path_inside(&self, name: &str) -> Result<PathBuf> {
         let p = Path::new(name);
-        let ok = !name.is_empty()
-            && p.components().all(|c| matches!(c, Component::Normal(_)));
+        let ok = !name.is_empty() && p.components().all(|c| matches!(c, Component::Normal(_)));
         if !ok {
             return Err(Error::BadParameter {
                 name: "file".into(),
@@ -136,7 +135,8 @@ pub fn particle_frame(scene: &Scene) -> ParticleFrame {
             f.position.push([p.position[i].x, p.position[i].y]);
             f.body.push(b.id as u32);
             f.velocity.push([p.velocity[i].x, p.velocity[i].y]);
-            f.displacement.push([p.displacement[i].x, p.displacement[i].y]);
+            f.displacement
+                .push([p.displacement[i].x, p.displacement[i].y]);
             let s = p.state[i].stress;
             f.stress.push([s.xx, s.yy, s.xy, s.zz]);
             f.von_mises.push(s.von_mises());
@@ -174,7 +174,11 @@ pub fn wall_frame(scene: &Scene) -> WallFrame {
         } else {
             w.point
         };
-        let h = if w.draw_half_length > 0.0 { w.draw_half_length } else { half };
+        let h = if w.draw_half_length > 0.0 {
+            w.draw_half_length
+        } else {
+            half
+        };
         let a = center - h * t;
         let b = center + h * t;
         f.segments.push(([a.x, a.y], [b.x, b.y]));

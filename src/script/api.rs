@@ -56,11 +56,15 @@ const SCENE_KEYS: &[&str] = &[
 ];
 const DISC_KEYS: &[&str] = &["center", "radius", "material", "velocity"];
 const WALL_KEYS: &[&str] = &["point", "normal", "friction", "velocity"];
-const PLOT_KEYS: &[&str] = &["file", "title", "x_label", "y_label", "series", "log_x", "log_y"];
+const PLOT_KEYS: &[&str] = &[
+    "file", "title", "x_label", "y_label", "series", "log_x", "log_y",
+];
 const SERIES_KEYS: &[&str] = &["label", "x", "y", "style"];
 
 fn with_scene<T>(sh: &SharedRef, f: impl FnOnce(&Scene) -> T) -> RResult<T> {
-    let b = sh.try_borrow().or_else(|_| err("the scene is busy (called from inside a step)"))?;
+    let b = sh
+        .try_borrow()
+        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
     match b.scene.as_ref() {
         Some(s) => Ok(f(s)),
         None => err("no scene yet: call scene(#{ … }) first"),
@@ -78,7 +82,10 @@ fn with_scene_mut<T>(sh: &SharedRef, f: impl FnOnce(&mut Scene) -> RResult<T>) -
 }
 
 /// The output directory, created on first use.
-fn with_output<T>(sh: &SharedRef, f: impl FnOnce(&mut Output, &Scene) -> crate::Result<T>) -> RResult<T> {
+fn with_output<T>(
+    sh: &SharedRef,
+    f: impl FnOnce(&mut Output, &Scene) -> crate::Result<T>,
+) -> RResult<T> {
     let mut b = sh
         .try_borrow_mut()
         .or_else(|_| err("the scene is busy (called from inside a step)"))?;
@@ -97,8 +104,20 @@ fn with_output<T>(sh: &SharedRef, f: impl FnOnce(&mut Output, &Scene) -> crate::
 }
 
 fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
-    let ctx = if plastic { "von_mises(#{ … })" } else { "elastic(#{ … })" };
-    check_keys(map, ctx, if plastic { VON_MISES_KEYS } else { ELASTIC_KEYS })?;
+    let ctx = if plastic {
+        "von_mises(#{ … })"
+    } else {
+        "elastic(#{ … })"
+    };
+    check_keys(
+        map,
+        ctx,
+        if plastic {
+            VON_MISES_KEYS
+        } else {
+            ELASTIC_KEYS
+        },
+    )?;
     let e = engine_result(LinearElastic::new(
         f64_req(map, "young", ctx)?,
         f64_req(map, "poisson", ctx)?,
@@ -123,7 +142,11 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
         Some(v) => match v.clone().into_string().ok().as_deref() {
             Some("small") => Kinematics::Small,
             Some("finite") => Kinematics::Finite,
-            _ => return err(format!("`kinematics` must be \"small\" or \"finite\", got {v}")),
+            _ => {
+                return err(format!(
+                    "`kinematics` must be \"small\" or \"finite\", got {v}"
+                ))
+            }
         },
     };
     let mut s = SolverSettings {
@@ -145,7 +168,9 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
 }
 
 fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dynamic> {
-    let mut b = sh.try_borrow_mut().or_else(|_| err("param() inside a step"))?;
+    let mut b = sh
+        .try_borrow_mut()
+        .or_else(|_| err("param() inside a step"))?;
     let set = b
         .params
         .sets
@@ -159,16 +184,21 @@ fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dynamic> {
             let t = text.trim();
             if default.is_int() {
                 Dynamic::from(t.parse::<i64>().or_else(|_| {
-                    err(format!("--set {name}={text}: expected an integer (the default is {default})"))
+                    err(format!(
+                        "--set {name}={text}: expected an integer (the default is {default})"
+                    ))
                 })?)
             } else if default.is_float() {
                 Dynamic::from(t.parse::<f64>().or_else(|_| {
-                    err(format!("--set {name}={text}: expected a number (the default is {default})"))
+                    err(format!(
+                        "--set {name}={text}: expected a number (the default is {default})"
+                    ))
                 })?)
             } else if default.is_bool() {
-                Dynamic::from(t.parse::<bool>().or_else(|_| {
-                    err(format!("--set {name}={text}: expected true or false"))
-                })?)
+                Dynamic::from(
+                    t.parse::<bool>()
+                        .or_else(|_| err(format!("--set {name}={text}: expected true or false")))?,
+                )
             } else if default.is_string() {
                 Dynamic::from(t.to_string())
             } else {
@@ -179,7 +209,9 @@ fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dynamic> {
         }
     };
     if !b.params.resolved.iter().any(|(k, _)| k == name) {
-        b.params.resolved.push((name.to_string(), value.to_string()));
+        b.params
+            .resolved
+            .push((name.to_string(), value.to_string()));
     }
     Ok(value)
 }
@@ -211,7 +243,15 @@ fn plan_details(s: &Scene) -> Vec<(String, String)> {
 /// Prints the plan (for `--plan`).
 fn print_plan(s: &Scene, estimate_steps: Option<f64>) {
     println!("mpmcd plan");
-    println!("  stages: {}", s.plan().stages().iter().map(|x| x.name()).collect::<Vec<_>>().join(" → "));
+    println!(
+        "  stages: {}",
+        s.plan()
+            .stages()
+            .iter()
+            .map(|x| x.name())
+            .collect::<Vec<_>>()
+            .join(" → ")
+    );
     for (k, v) in plan_details(s) {
         println!("  {k:36} {v}");
     }
@@ -235,7 +275,12 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         let scene = b.scene.as_ref().expect("scene exists");
         let mut info = crate::io::run_info::RunInfo::new(&b.opts.script, b.script_text.as_bytes());
         info.parameters = b.params.resolved.clone();
-        info.plan.stages = scene.plan().stages().iter().map(|s| s.name().to_string()).collect();
+        info.plan.stages = scene
+            .plan()
+            .stages()
+            .iter()
+            .map(|s| s.name().to_string())
+            .collect();
         info.plan.details = plan_details(scene);
         info.threads = b.opts.threads;
         if let Some(out) = b.output.as_ref() {
@@ -266,7 +311,10 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         }
         let done = pred.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
         let Some(done) = done.clone().try_cast::<bool>() else {
-            return err(format!("run_until's closure must return true or false, got {}", done.type_name()));
+            return err(format!(
+                "run_until's closure must return true or false, got {}",
+                done.type_name()
+            ));
         };
         if done {
             break;
@@ -274,7 +322,9 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         if sh.borrow().interrupt.load(Ordering::SeqCst) {
             let step = with_scene(&sh, |s| s.step_count)?;
             let _ = with_output(&sh, |o, s| o.write_vtk(s));
-            sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!("stopped by the user at step {step}")));
+            sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!(
+                "stopped by the user at step {step}"
+            )));
             return err("interrupted");
         }
         // Wall velocities from the script's closures (evaluated at the start of the step).
@@ -347,7 +397,10 @@ fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
         .map(|v| v.to_string())
         .ok_or_else(|| err::<()>("plot(#{ … }) needs `file`").unwrap_err())?;
     let text = |k: &str| map.get(k).map(|v| v.to_string()).unwrap_or_default();
-    let Some(series) = map.get("series").and_then(|v| v.clone().try_cast::<Array>()) else {
+    let Some(series) = map
+        .get("series")
+        .and_then(|v| v.clone().try_cast::<Array>())
+    else {
         return err("plot(#{ … }) needs `series`: an array of #{ label, x, y }");
     };
     let mut out = Vec::new();
@@ -359,21 +412,35 @@ fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
         let x = as_f64_array(m.get("x").unwrap_or(&Dynamic::UNIT), "x")?;
         let y = as_f64_array(m.get("y").unwrap_or(&Dynamic::UNIT), "y")?;
         if x.len() != y.len() {
-            return err(format!("plot series: x has {} values but y has {}", x.len(), y.len()));
+            return err(format!(
+                "plot series: x has {} values but y has {}",
+                x.len(),
+                y.len()
+            ));
         }
         let style = match m.get("style").map(|v| v.to_string()).as_deref() {
             None | Some("line") => SeriesStyle::Line,
             Some("markers") => SeriesStyle::Markers,
             Some("line_markers") => SeriesStyle::LineAndMarkers,
             Some("dashed") => SeriesStyle::Dashed,
-            Some(o) => return err(format!("plot style `{o}`: allowed line, markers, line_markers, dashed")),
+            Some(o) => {
+                return err(format!(
+                    "plot style `{o}`: allowed line, markers, line_markers, dashed"
+                ))
+            }
         };
         let label = m.get("label").map(|v| v.to_string()).unwrap_or_default();
         out.push(Series::new(label, x.into_iter().zip(y).collect(), style));
     }
     let axes = Axes {
-        log_x: map.get("log_x").and_then(|v| v.as_bool().ok()).unwrap_or(false),
-        log_y: map.get("log_y").and_then(|v| v.as_bool().ok()).unwrap_or(false),
+        log_x: map
+            .get("log_x")
+            .and_then(|v| v.as_bool().ok())
+            .unwrap_or(false),
+        log_y: map
+            .get("log_y")
+            .and_then(|v| v.as_bool().ok())
+            .unwrap_or(false),
         ..Default::default()
     };
     let (title, xl, yl) = (text("title"), text("x_label"), text("y_label"));
@@ -395,9 +462,15 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     engine.register_type_with_name::<BodyHandle>("Body");
 
     let sh = shared.clone();
-    engine.register_fn("param", move |name: &str, default: Dynamic| param(&sh, name, default));
-    engine.register_fn("elastic", |m: Map| material_from(&m, false).map(MaterialHandle));
-    engine.register_fn("von_mises", |m: Map| material_from(&m, true).map(MaterialHandle));
+    engine.register_fn("param", move |name: &str, default: Dynamic| {
+        param(&sh, name, default)
+    });
+    engine.register_fn("elastic", |m: Map| {
+        material_from(&m, false).map(MaterialHandle)
+    });
+    engine.register_fn("von_mises", |m: Map| {
+        material_from(&m, true).map(MaterialHandle)
+    });
     engine.register_get("p_wave_speed", |m: &mut MaterialHandle| m.0.p_wave_speed());
     engine.register_get("young", |m: &mut MaterialHandle| m.0.elastic().young);
     engine.register_get("poisson", |m: &mut MaterialHandle| m.0.elastic().poisson);
@@ -411,84 +484,148 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
         }
         let mut s = engine_result(Scene::new(cell, settings))?;
         s.gravity = gravity;
-        s.friction = engine_result(crate::error::check_range("friction", friction, Some((0.0, true)), None, ""))?;
+        s.friction = engine_result(crate::error::check_range(
+            "friction",
+            friction,
+            Some((0.0, true)),
+            None,
+            "",
+        ))?;
         b.scene = Some(s);
         Ok(SceneHandle(sh.clone()))
     });
 
     // --- scene building
-    engine.register_fn("add_disc", |h: &mut SceneHandle, m: Map| -> RResult<BodyHandle> {
-        check_keys(&m, "add_disc(#{ … })", DISC_KEYS)?;
-        let center = vec2_req(&m, "center", "add_disc(#{ … })")?;
-        let radius = f64_req(&m, "radius", "add_disc(#{ … })")?;
-        let velocity = vec2_or(&m, "velocity", Vec2::zeros())?;
-        let Some(mat) = m.get("material").and_then(|v| v.clone().try_cast::<MaterialHandle>()) else {
-            return err("add_disc(#{ … }) needs `material`: a value from elastic(…) or von_mises(…)");
-        };
-        let id = with_scene_mut(&h.0, |s| {
-            let mi = match s.materials.iter().position(|x| *x == mat.0) {
-                Some(i) => i,
-                None => s.add_material(mat.0.clone()),
+    engine.register_fn(
+        "add_disc",
+        |h: &mut SceneHandle, m: Map| -> RResult<BodyHandle> {
+            check_keys(&m, "add_disc(#{ … })", DISC_KEYS)?;
+            let center = vec2_req(&m, "center", "add_disc(#{ … })")?;
+            let radius = f64_req(&m, "radius", "add_disc(#{ … })")?;
+            let velocity = vec2_or(&m, "velocity", Vec2::zeros())?;
+            let Some(mat) = m
+                .get("material")
+                .and_then(|v| v.clone().try_cast::<MaterialHandle>())
+            else {
+                return err(
+                    "add_disc(#{ … }) needs `material`: a value from elastic(…) or von_mises(…)",
+                );
             };
-            engine_result(s.add_disc(center, radius, mi, velocity))
-        })?;
-        Ok(BodyHandle { sh: h.0.clone(), id })
-    });
-    engine.register_fn("add_wall", |h: &mut SceneHandle, m: Map| -> RResult<WallHandle> {
-        check_keys(&m, "add_wall(#{ … })", WALL_KEYS)?;
-        let point = vec2_req(&m, "point", "add_wall(#{ … })")?;
-        let normal = vec2_req(&m, "normal", "add_wall(#{ … })")?;
-        let friction = f64_or(&m, "friction", 0.0)?;
-        let id = with_scene_mut(&h.0, |s| engine_result(s.add_wall(point, normal, friction)))?;
-        let w = WallHandle { sh: h.0.clone(), id };
-        if let Some(v) = m.get("velocity") {
-            set_wall_velocity(&w, v.clone())?;
-        }
-        Ok(w)
-    });
-    engine.register_fn("every", |h: &mut SceneHandle, interval: Dynamic, f: FnPtr| -> RResult<()> {
-        let iv = as_f64(&interval, "every(interval, …)")?;
-        if !(iv > 0.0 && iv.is_finite()) {
-            return err(format!("every(interval, …): interval = {iv} s is out of range: allowed (0, inf) s"));
-        }
-        let t = with_scene(&h.0, |s| s.time)?;
-        h.0.borrow_mut().every.push(Every { interval: iv, next: t, f });
-        Ok(())
-    });
+            let id = with_scene_mut(&h.0, |s| {
+                let mi = match s.materials.iter().position(|x| *x == mat.0) {
+                    Some(i) => i,
+                    None => s.add_material(mat.0.clone()),
+                };
+                engine_result(s.add_disc(center, radius, mi, velocity))
+            })?;
+            Ok(BodyHandle {
+                sh: h.0.clone(),
+                id,
+            })
+        },
+    );
+    engine.register_fn(
+        "add_wall",
+        |h: &mut SceneHandle, m: Map| -> RResult<WallHandle> {
+            check_keys(&m, "add_wall(#{ … })", WALL_KEYS)?;
+            let point = vec2_req(&m, "point", "add_wall(#{ … })")?;
+            let normal = vec2_req(&m, "normal", "add_wall(#{ … })")?;
+            let friction = f64_or(&m, "friction", 0.0)?;
+            let id = with_scene_mut(&h.0, |s| engine_result(s.add_wall(point, normal, friction)))?;
+            let w = WallHandle {
+                sh: h.0.clone(),
+                id,
+            };
+            if let Some(v) = m.get("velocity") {
+                set_wall_velocity(&w, v.clone())?;
+            }
+            Ok(w)
+        },
+    );
+    engine.register_fn(
+        "every",
+        |h: &mut SceneHandle, interval: Dynamic, f: FnPtr| -> RResult<()> {
+            let iv = as_f64(&interval, "every(interval, …)")?;
+            if !(iv > 0.0 && iv.is_finite()) {
+                return err(format!(
+                    "every(interval, …): interval = {iv} s is out of range: allowed (0, inf) s"
+                ));
+            }
+            let t = with_scene(&h.0, |s| s.time)?;
+            h.0.borrow_mut().every.push(Every {
+                interval: iv,
+                next: t,
+                f,
+            });
+            Ok(())
+        },
+    );
     engine.register_fn("run_until", run_until);
     engine.register_fn("record", record);
-    engine.register_fn("write_vtk", |h: &mut SceneHandle| with_output(&h.0, |o, s| o.write_vtk(s)));
+    engine.register_fn("write_vtk", |h: &mut SceneHandle| {
+        with_output(&h.0, |o, s| o.write_vtk(s))
+    });
     engine.register_fn("plot", plot);
     engine.register_fn("history", history_column);
     engine.register_set("progress", |h: &mut SceneHandle, f: FnPtr| {
         h.0.borrow_mut().progress = Some(f);
     });
-    engine.register_fn("wall", |h: &mut SceneHandle, i: i64| -> RResult<WallHandle> {
-        let n = with_scene(&h.0, |s| s.walls.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("wall({i}): allowed 0 to {}", n as i64 - 1));
-        }
-        Ok(WallHandle { sh: h.0.clone(), id: i as usize })
-    });
-    engine.register_fn("body", |h: &mut SceneHandle, i: i64| -> RResult<BodyHandle> {
-        let n = with_scene(&h.0, |s| s.bodies.len())?;
-        if i < 0 || i as usize >= n {
-            return err(format!("body({i}): allowed 0 to {}", n as i64 - 1));
-        }
-        Ok(BodyHandle { sh: h.0.clone(), id: i as usize })
-    });
+    engine.register_fn(
+        "wall",
+        |h: &mut SceneHandle, i: i64| -> RResult<WallHandle> {
+            let n = with_scene(&h.0, |s| s.walls.len())?;
+            if i < 0 || i as usize >= n {
+                return err(format!("wall({i}): allowed 0 to {}", n as i64 - 1));
+            }
+            Ok(WallHandle {
+                sh: h.0.clone(),
+                id: i as usize,
+            })
+        },
+    );
+    engine.register_fn(
+        "body",
+        |h: &mut SceneHandle, i: i64| -> RResult<BodyHandle> {
+            let n = with_scene(&h.0, |s| s.bodies.len())?;
+            if i < 0 || i as usize >= n {
+                return err(format!("body({i}): allowed 0 to {}", n as i64 - 1));
+            }
+            Ok(BodyHandle {
+                sh: h.0.clone(),
+                id: i as usize,
+            })
+        },
+    );
 
     // --- scene state (read in observers)
     engine.register_get("time", |h: &mut SceneHandle| with_scene(&h.0, |s| s.time));
-    engine.register_get("step", |h: &mut SceneHandle| with_scene(&h.0, |s| s.step_count as i64));
-    engine.register_get("dt", |h: &mut SceneHandle| with_scene(&h.0, |s| s.settings.dt));
-    engine.register_get("cell", |h: &mut SceneHandle| with_scene(&h.0, |s| s.grid.cell));
-    engine.register_get("explicit_limit", |h: &mut SceneHandle| with_scene(&h.0, |s| s.explicit_limit()));
-    engine.register_get("point_count", |h: &mut SceneHandle| with_scene(&h.0, |s| s.point_count() as i64));
-    engine.register_get("body_count", |h: &mut SceneHandle| with_scene(&h.0, |s| s.bodies.len() as i64));
-    engine.register_get("kinetic_energy", |h: &mut SceneHandle| with_scene(&h.0, |s| s.kinetic_energy()));
-    engine.register_get("newton_iters", |h: &mut SceneHandle| with_scene(&h.0, |s| s.last.newton_iterations as i64));
-    engine.register_get("contact_iters", |h: &mut SceneHandle| with_scene(&h.0, |s| s.last.contact_iterations as i64));
+    engine.register_get("step", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.step_count as i64)
+    });
+    engine.register_get("dt", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.settings.dt)
+    });
+    engine.register_get("cell", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.grid.cell)
+    });
+    engine.register_get("explicit_limit", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.explicit_limit())
+    });
+    engine.register_get("point_count", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.point_count() as i64)
+    });
+    engine.register_get("body_count", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.bodies.len() as i64)
+    });
+    engine.register_get("kinetic_energy", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.kinetic_energy())
+    });
+    engine.register_get("newton_iters", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.last.newton_iterations as i64)
+    });
+    engine.register_get("contact_iters", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.last.contact_iterations as i64)
+    });
     engine.register_get("mean_stress_yy", |h: &mut SceneHandle| {
         with_scene(&h.0, |s| -crate::measure::mean_stress(s)[(1, 1)])
     });
@@ -500,20 +637,40 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     });
 
     // --- walls
-    engine.register_set("velocity", |w: &mut WallHandle, v: Dynamic| set_wall_velocity(w, v));
-    engine.register_get("velocity", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].velocity)));
-    engine.register_get("force", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].force)));
-    engine.register_get("normal_force", |w: &mut WallHandle| with_scene(&w.sh, |s| s.walls[w.id].normal_force()));
-    engine.register_get("travel", |w: &mut WallHandle| with_scene(&w.sh, |s| s.walls[w.id].travel));
-    engine.register_get("point", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].point)));
-    engine.register_get("normal", |w: &mut WallHandle| with_scene(&w.sh, |s| to_array(s.walls[w.id].normal)));
+    engine.register_set("velocity", |w: &mut WallHandle, v: Dynamic| {
+        set_wall_velocity(w, v)
+    });
+    engine.register_get("velocity", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| to_array(s.walls[w.id].velocity))
+    });
+    engine.register_get("force", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| to_array(s.walls[w.id].force))
+    });
+    engine.register_get("normal_force", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| s.walls[w.id].normal_force())
+    });
+    engine.register_get("travel", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| s.walls[w.id].travel)
+    });
+    engine.register_get("point", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| to_array(s.walls[w.id].point))
+    });
+    engine.register_get("normal", |w: &mut WallHandle| {
+        with_scene(&w.sh, |s| to_array(s.walls[w.id].normal))
+    });
     engine.register_get("id", |w: &mut WallHandle| w.id as i64);
 
     // --- bodies
     engine.register_get("id", |b: &mut BodyHandle| b.id as i64);
-    engine.register_get("center", |b: &mut BodyHandle| with_scene(&b.sh, |s| to_array(s.bodies[b.id].center_of_mass())));
-    engine.register_get("mass", |b: &mut BodyHandle| with_scene(&b.sh, |s| s.bodies[b.id].mass()));
-    engine.register_get("volume", |b: &mut BodyHandle| with_scene(&b.sh, |s| s.bodies[b.id].volume()));
+    engine.register_get("center", |b: &mut BodyHandle| {
+        with_scene(&b.sh, |s| to_array(s.bodies[b.id].center_of_mass()))
+    });
+    engine.register_get("mass", |b: &mut BodyHandle| {
+        with_scene(&b.sh, |s| s.bodies[b.id].mass())
+    });
+    engine.register_get("volume", |b: &mut BodyHandle| {
+        with_scene(&b.sh, |s| s.bodies[b.id].volume())
+    });
     engine.register_get("velocity", |b: &mut BodyHandle| {
         with_scene(&b.sh, |s| {
             let bd = &s.bodies[b.id];
@@ -540,4 +697,3 @@ fn set_wall_velocity(w: &WallHandle, v: Dynamic) -> RResult<()> {
         Ok(())
     })
 }
-

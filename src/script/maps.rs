@@ -102,12 +102,21 @@ pub fn usize_or(map: &Map, key: &str, default: usize) -> RResult<usize> {
 /// A 2-vector `[x, y]`.
 pub fn as_vec2(v: &Dynamic, name: &str) -> RResult<crate::math::Vec2> {
     let Some(a) = v.clone().try_cast::<Array>() else {
-        return err(format!("`{name}` must be an array [x, y], got {}", v.type_name()));
+        return err(format!(
+            "`{name}` must be an array [x, y], got {}",
+            v.type_name()
+        ));
     };
     if a.len() != 2 {
-        return err(format!("`{name}` must have 2 components [x, y], got {}", a.len()));
+        return err(format!(
+            "`{name}` must have 2 components [x, y], got {}",
+            a.len()
+        ));
     }
-    Ok(crate::math::Vec2::new(as_f64(&a[0], name)?, as_f64(&a[1], name)?))
+    Ok(crate::math::Vec2::new(
+        as_f64(&a[0], name)?,
+        as_f64(&a[1], name)?,
+    ))
 }
 
 pub fn vec2_or(map: &Map, key: &str, default: crate::math::Vec2) -> RResult<crate::math::Vec2> {

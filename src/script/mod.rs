@@ -70,7 +70,10 @@ pub struct Progress {
 /// How a script ended.
 #[derive(Debug)]
 pub enum Outcome {
-    Finished { steps: u64, out_dir: Option<PathBuf> },
+    Finished {
+        steps: u64,
+        out_dir: Option<PathBuf>,
+    },
     Planned,
 }
 
@@ -293,8 +296,7 @@ pub fn run(
                 return Ok(Outcome::Planned);
             }
             if let Some(out) = sh.output.as_mut() {
-                out.flush()
-                    .map_err(|e| ScriptError::Run(e.to_string()))?;
+                out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
             }
             finish(&mut sh, crate::io::run_info::RunStatus::Finished);
             let steps = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
@@ -320,10 +322,7 @@ pub fn run(
                 return Err(f);
             }
             let msg = format_error(&opts.script, &e);
-            finish(
-                &mut sh,
-                crate::io::run_info::RunStatus::Failed(msg.clone()),
-            );
+            finish(&mut sh, crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
     }

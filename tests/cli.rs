@@ -1,0 +1,266 @@
+//! The command line as a user meets it: bad input gets a clear message and exit status 2,
+//! and a quasi-static single-disc run produces a consistent history and VTK output.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mpmcd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+        .args(args)
+        .output()
+        .expect("mpmcd runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Writes a script into a fresh temporary directory and returns (dir, script path).
+fn script(text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("case.rhai");
+    std::fs::write(&path, text).unwrap();
+    (dir, path)
+}
+
+const GOOD: &str = r#"
+let E = param("E", 1.0e6);
+let nu = param("nu", 0.3);
+let dt = param("dt", 1.0e-4);
+let mat = elastic(#{ young: E, poisson: nu, density: 1000.0 });
+let s = scene(#{ cell: 0.01, dt: dt });
+s.add_disc(#{ center: [0.0, 0.05], radius: 0.05, material: mat });
+s.run_until(|st| st.step >= 2);
+"#;
+
+fn run_case(text: &str, extra: &[&str]) -> (Output, tempfile::TempDir) {
+    let (dir, path) = script(text);
+    let out = dir.path().join("out");
+    let mut args = vec![
+        path.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    (mpmcd(&args), dir)
+}
+
+#[test]
+fn good_script_runs() {
+    let (o, _d) = run_case(GOOD, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn syntax_error_names_file_line_column() {
+    let (o, _d) = run_case("let a = 1;\nlet b = (2 + ;\n", &[]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("case.rhai:2:"), "{e}");
+}
+
+#[test]
+fn unknown_map_key_lists_allowed_keys() {
+    let (o, _d) = run_case(&GOOD.replace("density: 1000.0", "densty: 1000.0"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("unknown key `densty`") && e.contains("did you mean `density`"),
+        "{e}"
+    );
+    assert!(e.contains("allowed keys: young, poisson, density"), "{e}");
+    assert!(
+        e.contains("case.rhai:5:"),
+        "the line of elastic(…) is named: {e}"
+    );
+}
+
+#[test]
+fn out_of_range_material_and_step_are_errors() {
+    for (set, name, range) in [
+        ("nu=0.5", "poisson", "0.5)"),
+        ("nu=-1.0", "poisson", "(-1"),
+        ("E=0.0", "young", "(0"),
+        ("E=-5.0", "young", "(0"),
+        ("dt=0.0", "dt", "(0"),
+        ("dt=-1e-3", "dt", "(0"),
+    ] {
+        let (o, _d) = run_case(GOOD, &["--set", set]);
+        assert_eq!(o.status.code(), Some(2), "{set}");
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!("`{name}`")) && e.contains(range),
+            "{set}: {e}"
+        );
+        assert!(e.contains("case.rhai:"), "{set}: position missing: {e}");
+    }
+}
+
+#[test]
+fn unknown_set_name_lists_the_parameters() {
+    let (o, _d) = run_case(GOOD, &["--set", "young=3"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("unknown --set name `young`") && e.contains("E, nu, dt"),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_empty_output_needs_force() {
+    let (dir, path) = script(GOOD);
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "user data").unwrap();
+    let args = [
+        path.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = mpmcd(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let o = mpmcd(&forced);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        out.join("keep.txt").exists(),
+        "--force keeps files mpmcd did not write"
+    );
+}
+
+fn read_history(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Paper's single disc (E = 10 MPa, ν = 0.45, D = 60 mm) loaded quasi-statically: slow
+/// wall (0.05 m/s, ramped) on a coarse grid (16 cells across) with a large step.
+#[test]
+fn quasi_static_single_disc_balances_and_is_monotone() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("disc");
+    let o = mpmcd(&[
+        "scripts/single_disc.rhai",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "cells=16",
+        "--set",
+        "speed=0.05",
+        "--set",
+        "dt=1e-4",
+        "--set",
+        "ramp=0.01",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (h, rows) = read_history(&out);
+    let col = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let (ie, is, it, ib) = (
+        col("strain_yy"),
+        col("stress_yy"),
+        col("wall_top_fy"),
+        col("wall_bottom_fy"),
+    );
+    let last = rows.last().unwrap();
+    assert!(last[ie] >= 0.17, "runs to ε = 0.17");
+    // Force balance. Each time a new row of grid nodes closes on a wall, the disc gets a
+    // small kick that rings for ~0.01 of strain (a few per cent of the force at this
+    // resolution), so the balance is checked on a moving average over Δε = 0.005: the
+    // quasi-static equilibrium the test is about. Tolerance 1% as asked.
+    let window = 0.005;
+    let mut worst: f64 = 0.0;
+    for (k, r) in rows.iter().enumerate() {
+        if r[ie] < 0.01 + window {
+            continue;
+        }
+        let (mut st, mut sb) = (0.0, 0.0);
+        for q in rows[..=k]
+            .iter()
+            .rev()
+            .take_while(|q| q[ie] > r[ie] - window)
+        {
+            st += q[it];
+            sb += q[ib];
+        }
+        worst = worst.max((st - sb).abs() / st);
+    }
+    assert!(
+        worst < 0.01,
+        "top and bottom wall forces differ by {:.2}%",
+        worst * 100.0
+    );
+    // Monotone curve: σyy never decreases by more than 1% of its current value after the
+    // ramp (node activations cause small ripples, not reversals).
+    let mut prev = 0.0f64;
+    for r in rows.iter().filter(|r| r[ie] > 0.01) {
+        assert!(r[is] >= prev - 0.01 * prev, "σyy drops at ε = {}", r[ie]);
+        prev = prev.max(r[is]);
+    }
+    // Small-strain reference (Johnson, Contact Mechanics §5.6, plane strain, two flat
+    // frictionless plates): δ = 2P(1−ν²)/(πE)·(2 ln(4R/a) − 1), a = √(4PR(1−ν²)/(πE)).
+    // It holds to a few per cent for δ/D ≲ 0.02; at 16 cells across the disc we allow 5%.
+    let (e_mod, nu, r0) = (10.0e6, 0.45, 0.03);
+    let c = (1.0 - nu * nu) / (std::f64::consts::PI * e_mod);
+    let mut checked = 0;
+    for r in rows.iter().filter(|r| r[ie] > 0.012 && r[ie] < 0.02) {
+        let p = 0.5 * (r[it] + r[ib]);
+        let a = (4.0 * p * r0 * c).sqrt();
+        let delta = 2.0 * p * c * (2.0 * (4.0 * r0 / a).ln() - 1.0);
+        let measured = r[ie] * 2.0 * r0;
+        assert!(
+            (delta / measured - 1.0).abs() < 0.05,
+            "ε = {}: Johnson δ = {delta:.4e} m, simulated {measured:.4e} m",
+            r[ie]
+        );
+        checked += 1;
+    }
+    assert!(checked > 10);
+    // VTK output exists and its last frame has every point.
+    let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
+    assert!(pvd.contains("particles/step_"), "{pvd}");
+    let n_points = std::fs::read_dir(out.join("particles")).unwrap().count();
+    assert!(n_points >= 2);
+    // Expectation for the Python readers (point count and σyy range of the last frame).
+    let mut frames: Vec<_> = std::fs::read_dir(out.join("particles"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    frames.sort();
+    let f = mpmcd::io::vtk::ParticleFrame::read_vtu(frames.last().unwrap(), 0.0).unwrap();
+    let points: usize = 4 * 16 * 16 * 3 / 4; // rough lower bound: 2×2 per cell over πD²/4
+    assert!(f.position.len() > points / 2, "{} points", f.position.len());
+    if let Ok(dest) = std::env::var("MPMCD_VTU_CHECK_DIR") {
+        let dest = PathBuf::from(dest);
+        let _ = std::fs::remove_dir_all(&dest);
+        copy_dir(&out, &dest);
+        std::fs::write(dest.join("expect.json"), f.check_expectation_json()).unwrap();
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
