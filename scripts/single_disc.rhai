@@ -15,8 +15,14 @@ let cells = param("cells", 24);         // cells across the diameter
 let dt = param("dt", 1.0e-5);           // time step (s)
 let ramp = param("ramp", 0.005);        // strain over which the wall speed ramps up (-)
 let vtk_every = param("vtk_every", 0.01); // strain between VTK snapshots (-)
+let yield_stress = param("yield_stress", 0.0); // von Mises yield stress (Pa); 0 = elastic
+let H = param("H", 1.0e6);              // hardening modulus (Pa), with yield_stress > 0
 
-let mat = elastic(#{ young: E, poisson: nu, density: rho });
+let mat = if yield_stress > 0.0 {
+    von_mises(#{ young: E, poisson: nu, density: rho, yield_stress: yield_stress, hardening: H })
+} else {
+    elastic(#{ young: E, poisson: nu, density: rho })
+};
 let s = scene(#{ cell: D / cells, dt: dt, flip: 0.0 });
 s.add_disc(#{ center: [0.0, D / 2.0], radius: D / 2.0, material: mat });
 let bottom = s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0] });
@@ -37,6 +43,7 @@ s.every(dt, |st| st.record(#{
     stress_yy: st.mean_stress_yy,
     wall_top_fy: top.normal_force,
     wall_bottom_fy: bottom.normal_force,
+    plastic_fraction: st.plastic_fraction,
 }));
 s.every(vtk_every * D / speed, |st| st.write_vtk());
 s.run_until(|st| top.travel / D >= strain_max);
