@@ -375,6 +375,24 @@ impl BodySolver {
         Ok(())
     }
 
+    /// The iteration matrix M̂ = M + θ²h²K_T assembled by the last [`factorize`] call, as a
+    /// dense ndof × ndof matrix in column-major order (dof 2i + c: component c of active
+    /// node i). For tests (finite-difference checks of the tangent); O(ndof²) memory.
+    #[doc(hidden)]
+    pub fn iteration_matrix_dense(&self) -> Vec<f64> {
+        let n = self.ndof();
+        let mut a = vec![0.0; n * n];
+        if self.values.len() != self.rowidx.len() || self.colptr.len() != n + 1 {
+            return a;
+        }
+        for j in 0..n {
+            for k in self.colptr[j]..self.colptr[j + 1] {
+                a[j * n + self.rowidx[k]] = self.values[k];
+            }
+        }
+        a
+    }
+
     /// Solves M̂ x = b in place for the columns of `b` (ndof × k, column-major).
     pub fn solve_in_place(&self, b: &mut [f64], ncols: usize) {
         let n = self.ndof();

@@ -228,6 +228,10 @@ pub struct Scene {
     pub contacts: Vec<Contact>,
     /// Steps whose contact solve hit the iteration cap.
     pub contact_failures: u64,
+    /// Relative Newton residuals of the last step, one per residual evaluation after the
+    /// first solve (the sequence whose last entry is `last.newton_residual`); empty for a
+    /// linear step. For convergence studies and tests.
+    pub newton_history: Vec<f64>,
     pub(crate) solvers: Vec<BodySolver>,
     pub(crate) warm: HashMap<(i64, usize, [i64; 2]), [f64; 2]>,
 }
@@ -253,6 +257,7 @@ impl Scene {
             last: StepReport::default(),
             contacts: Vec::new(),
             contact_failures: 0,
+            newton_history: Vec::new(),
             solvers: Vec::new(),
             warm: HashMap::new(),
         })
@@ -281,6 +286,30 @@ impl Scene {
             velocity,
         )?;
         self.bodies.push(b);
+        self.solvers.push(BodySolver::default());
+        Ok(id)
+    }
+
+    /// Adds a body built by hand (points placed anywhere, e.g. for tests or imported
+    /// geometry), with the solver workspace every body needs. Its `id` is set to its index.
+    /// The material must exist and the body must have at least one point; its `surface`
+    /// (closed CCW polyline) is what contact detection sees.
+    pub fn add_body(&mut self, mut body: Body) -> Result<usize> {
+        if body.material >= self.materials.len() {
+            return Err(Error::range(
+                "material",
+                body.material,
+                &format!("allowed 0 to {}", self.materials.len().max(1) - 1),
+            ));
+        }
+        if body.points.is_empty() {
+            return Err(Error::Scene(
+                "a body needs at least one material point".into(),
+            ));
+        }
+        let id = self.bodies.len();
+        body.id = id;
+        self.bodies.push(body);
         self.solvers.push(BodySolver::default());
         Ok(id)
     }

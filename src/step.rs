@@ -98,6 +98,7 @@ impl Scene {
         let tol = self.settings.newton_tolerance;
         let max_it = self.settings.newton_max_iterations;
         let mut k = 0usize;
+        self.newton_history.clear();
         loop {
             // Material at the current iterate: trial stresses, tangents and residual.
             let materials = &self.materials;
@@ -127,6 +128,7 @@ impl Scene {
                 }
                 let rel = r2.sqrt() / s2.sqrt().max(1e-300);
                 report.newton_residual = rel;
+                self.newton_history.push(rel);
                 if rel <= tol {
                     break;
                 }
