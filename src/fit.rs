@@ -1242,8 +1242,11 @@ impl CompactionCurve {
 }
 
 impl FitReport {
-    /// Elastic curve: jamming, the five elastic constants of Eq. 6 (started from the
-    /// paper's values, relative weighting) and the Eq. 17 exponent.
+    /// Elastic curve: jamming, the constants of Eq. 6 and the Eq. 17 exponent. As in the
+    /// paper, the critical porosity follows from the jamming point, pc = 1 − Φc (the
+    /// paper's 0.201 for Φc ≈ 0.8); fE, fG, c1 and c2 are fitted (started from the paper's
+    /// values, c2 from −ln Φc; relative weighting). Fitting all five at once is ill-posed on
+    /// a short, noisy curve: pc trades off against the exponents.
     pub fn elastic(curve: &CompactionCurve, young: f64, poisson: f64) -> Result<FitReport> {
         curve.check()?;
         let mut rep = FitReport::empty();
@@ -1252,15 +1255,12 @@ impl FitReport {
         };
         rep.fill_jamming(curve, &j);
         let (p, s, z) = curve.beyond(&j);
-        if p.len() > ElasticParam::ALL.len() {
-            rep.elastic = Some(fit_elastic(
-                &p,
-                &s,
-                &z,
-                &ElasticModel::paper(young, poisson),
-                &ElasticParam::ALL,
-                Weighting::default(),
-            )?);
+        let free = [ElasticParam::FE, ElasticParam::FG, ElasticParam::C1, ElasticParam::C2];
+        if p.len() > free.len() {
+            let mut init = ElasticModel::paper(young, poisson);
+            init.p_c = 1.0 - j.phi_c;
+            init.c2 = -j.phi_c.ln();
+            rep.elastic = Some(fit_elastic(&p, &s, &z, &init, &free, Weighting::default())?);
         }
         Ok(rep)
     }

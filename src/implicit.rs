@@ -16,6 +16,7 @@ use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::grid::Patch;
 use crate::material::{Material, MaterialState};
+use crate::math::banded::BandedCholesky;
 use crate::math::{hencky_increment, polar_rotation, Mat2, Mat3, Sym, Vec2};
 use crate::shape::Stencil;
 
@@ -58,6 +59,8 @@ pub struct BodySolver {
     pub nodes: Vec<[i64; 2]>,
     /// Lumped nodal mass m_I (kg/m).
     pub mass: Vec<f64>,
+    /// Mass of a node fully inside the body, ρ·cell² (kg/m): the scale of nodal masses.
+    pub full_node_mass: f64,
     /// Nodal velocity at the start of the step vⁿ (m/s).
     pub v_n: Vec<Vec2>,
     /// Internal force at the start of the step (N/m).
@@ -79,12 +82,24 @@ pub struct BodySolver {
     symbolic_mat: Option<SymbolicSparseColMat<usize>>,
     symbolic: Option<SymbolicLlt<usize>>,
     factor: Option<Llt<usize, f64>>,
+    /// Half-bandwidth of the pattern in dof (max row − column).
+    bandwidth: usize,
+    banded: Option<BandedCholesky>,
 }
+
+/// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
+/// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies).
+const BANDED_MAX_BANDWIDTH: usize = 160;
 
 impl BodySolver {
     /// Number of unknowns (2 per active node).
     pub fn ndof(&self) -> usize {
         2 * self.nodes.len()
+    }
+
+    /// Half-bandwidth (dof) of the iteration matrix.
+    pub fn bandwidth(&self) -> usize {
+        self.bandwidth
     }
 
     /// Active index of a global node, if the body has mass there.
@@ -119,6 +134,12 @@ impl BodySolver {
         }
         // A node is active when the body has (non-denormal) mass there.
         let mean_mass = pts.mass.iter().sum::<f64>() / pts.len().max(1) as f64;
+        let total_volume: f64 = pts.volume.iter().sum();
+        self.full_node_mass = if total_volume > 0.0 {
+            pts.mass.iter().sum::<f64>() / total_volume * cell * cell
+        } else {
+            0.0
+        };
         let thr = 1e-14 * mean_mass;
         self.slot_of.clear();
         self.slot_of.resize(np, NO_SLOT);
@@ -274,6 +295,14 @@ impl BodySolver {
             }
         }
         let ndof = 2 * n;
+        self.bandwidth = 0;
+        for j in 0..ndof {
+            for &r in &self.rowidx[self.colptr[j]..self.colptr[j + 1]] {
+                if r > j {
+                    self.bandwidth = self.bandwidth.max(r - j);
+                }
+            }
+        }
         self.symbolic_mat = Some(SymbolicSparseColMat::new_checked(
             ndof,
             ndof,
@@ -346,6 +375,30 @@ impl BodySolver {
                 }
             }
         }
+        let ndof = self.ndof();
+        if self.bandwidth <= BANDED_MAX_BANDWIDTH {
+            let mut band = BandedCholesky::zeros(ndof, self.bandwidth);
+            for j in 0..ndof {
+                for k in self.colptr[j]..self.colptr[j + 1] {
+                    let r = self.rowidx[k];
+                    if r >= j {
+                        band.add(r, j, self.values[k]);
+                    }
+                }
+            }
+            band.factorize().map_err(|i| Error::Factorization {
+                step,
+                body: body.id,
+                message: format!(
+                    "iteration matrix M + θ²h²K is not positive definite (pivot {i} of {ndof}, node {:?})",
+                    self.nodes[i / 2]
+                ),
+            })?;
+            self.banded = Some(band);
+            self.factor = None;
+            return Ok(());
+        }
+        self.banded = None;
         let sym = self.symbolic_mat.as_ref().expect("pattern built");
         if self.symbolic.is_none() {
             self.symbolic = Some(
@@ -392,6 +445,12 @@ impl BodySolver {
     pub fn solve_in_place(&self, b: &mut [f64], ncols: usize) {
         let n = self.ndof();
         if n == 0 || ncols == 0 {
+            return;
+        }
+        if let Some(band) = &self.banded {
+            for col in b.chunks_mut(n).take(ncols) {
+                band.solve_in_place(col);
+            }
             return;
         }
         let m = MatMut::from_column_major_slice_mut(b, n, ncols);

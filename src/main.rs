@@ -135,8 +135,20 @@ fn run() -> Result<(), ScriptError> {
     let result = script::run(opts, sink, interrupt);
     bar.finish_and_clear();
     match result? {
-        Outcome::Finished { steps, out_dir } => {
+        Outcome::Finished {
+            steps,
+            out_dir,
+            stages,
+        } => {
             if !cli.quiet {
+                let total: f64 = stages.iter().map(|(_, t)| t).sum();
+                if total > 0.0 {
+                    let parts: Vec<String> = stages
+                        .iter()
+                        .map(|(n, t)| format!("{n} {:.0}%", 100.0 * t / total))
+                        .collect();
+                    println!("time per stage: {}", parts.join(", "));
+                }
                 match out_dir {
                     Some(d) => println!("done: {steps} steps, output in {}", d.display()),
                     None => println!("done: {steps} steps"),

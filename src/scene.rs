@@ -396,6 +396,20 @@ impl Scene {
         }
     }
 
+    /// Sizes of the per-body systems: (mean unknowns, largest unknowns, mean half-bandwidth).
+    pub fn solver_summary(&self) -> String {
+        let n = self.solvers.len().max(1) as f64;
+        let nd: Vec<usize> = self.solvers.iter().map(|s| s.ndof()).collect();
+        let bw: Vec<usize> = self.solvers.iter().map(|s| s.bandwidth()).collect();
+        format!(
+            "unknowns per body: mean {:.0}, max {}; half-bandwidth: mean {:.0}, max {}",
+            nd.iter().sum::<usize>() as f64 / n,
+            nd.iter().max().unwrap_or(&0),
+            bw.iter().sum::<usize>() as f64 / n,
+            bw.iter().max().unwrap_or(&0)
+        )
+    }
+
     /// Total number of material points.
     pub fn point_count(&self) -> usize {
         self.bodies.iter().map(|b| b.points.len()).sum()

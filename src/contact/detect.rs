@@ -19,8 +19,33 @@ use crate::wall::WallPlane;
 /// Half-width of the band of nodes around a boundary that take part in contact (cells).
 const BAND_CELLS: f64 = 2.0;
 
-fn bias(gap: f64, un_start: f64, p: &StepParams) -> f64 {
-    gap / (p.dt * p.theta) + (1.0 - p.theta) / p.theta * un_start
+/// A node takes part in a body's contacts only where that body has at least this
+/// fraction of a full node's mass: the outermost nodes of the spline support carry almost
+/// no material, their velocity means little, and an impulse on them distorts the body.
+const CONTACT_MASS_FRACTION: f64 = 0.01;
+
+/// Fraction of an overlap (negative gap) removed per step, and the most it may remove per
+/// step in cells. Closing an open gap exactly is the Signorini condition; an existing
+/// overlap, though, is an error of the discretisation, and pushing it out within one step
+/// would take a velocity of overlap/h (hundreds of m/s for a fraction of a cell in a
+/// microsecond) and shatter the bodies. It is pushed out gradually instead (as LMGC90's
+/// gap correction does), and the contact never pulls.
+const OVERLAP_RECOVERY: f64 = 0.2;
+const OVERLAP_RECOVERY_MAX_CELLS: f64 = 0.02;
+
+fn bias(gap: f64, un_start: f64, p: &StepParams, cell: f64) -> f64 {
+    let g = if gap >= 0.0 {
+        gap
+    } else {
+        -(OVERLAP_RECOVERY * -gap).min(OVERLAP_RECOVERY_MAX_CELLS * cell)
+    };
+    g / (p.dt * p.theta) + (1.0 - p.theta) / p.theta * un_start
+}
+
+/// Extra gap window for a node approaching at normal speed −u_n: what it can close in two
+/// steps, so a fast contact is never missed between two detections.
+fn window(un0: f64, p: &StepParams) -> f64 {
+    2.0 * p.dt * (-un0).max(0.0)
 }
 
 fn expanded_bounds(b: &Body, margin: f64) -> (Vec2, Vec2) {
@@ -56,6 +81,9 @@ pub fn wall_contacts(
                     continue;
                 }
                 for (slot, node) in solver.nodes.iter().enumerate() {
+                    if solver.mass[slot] < CONTACT_MASS_FRACTION * solver.full_node_mass {
+                        continue;
+                    }
                     let x = Vec2::new(node[0] as f64 * cell, node[1] as f64 * cell);
                     let dw = wall.distance(&x);
                     if dw > 2.0 * band + gmax {
@@ -65,11 +93,11 @@ pub fn wall_contacts(
                         continue;
                     };
                     let gap = phi + dw;
-                    if gap > gmax {
-                        continue;
-                    }
                     let n = wall.normal;
                     let un0 = (solver.v_n[slot] - wall.velocity).dot(&n);
+                    if gap > gmax + window(un0, p) {
+                        continue;
+                    }
                     out.push(Contact {
                         a: Partner::Wall { wall: wall.id },
                         b: body.id,
@@ -78,7 +106,7 @@ pub fn wall_contacts(
                         normal: n,
                         gap,
                         friction: wall.friction,
-                        bias: bias(gap, un0, p),
+                        bias: bias(gap, un0, p, cell),
                         wall_velocity: wall.velocity,
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],
@@ -141,6 +169,11 @@ pub fn body_contacts(
                     let (Some(slot_a), Some(slot_b)) = (sa.slot(node), sb.slot(node)) else {
                         continue;
                     };
+                    if sa.mass[slot_a] < CONTACT_MASS_FRACTION * sa.full_node_mass
+                        || sb.mass[slot_b] < CONTACT_MASS_FRACTION * sb.full_node_mass
+                    {
+                        continue;
+                    }
                     let x = Vec2::new(i as f64 * cell, j as f64 * cell);
                     let inside = |lo: &Vec2, hi: &Vec2| {
                         x.x >= lo.x && x.y >= lo.y && x.x <= hi.x && x.y <= hi.y
@@ -155,7 +188,7 @@ pub fn body_contacts(
                         continue;
                     };
                     let gap = pa + pb;
-                    if gap > gmax {
+                    if gap > gmax + 2.0 * p.dt * (sb.v_n[slot_b] - sa.v_n[slot_a]).norm() {
                         continue;
                     }
                     let nn = na - nb;
@@ -164,6 +197,9 @@ pub fn body_contacts(
                     }
                     let n = nn / nn.norm();
                     let un0 = (sb.v_n[slot_b] - sa.v_n[slot_a]).dot(&n);
+                    if gap > gmax + window(un0, p) {
+                        continue;
+                    }
                     out.push(Contact {
                         a: Partner::Body {
                             body: ia,
@@ -175,7 +211,7 @@ pub fn body_contacts(
                         normal: n,
                         gap,
                         friction,
-                        bias: bias(gap, un0, p),
+                        bias: bias(gap, un0, p, cell),
                         wall_velocity: Vec2::zeros(),
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],

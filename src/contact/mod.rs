@@ -74,7 +74,8 @@ pub struct ContactSettings {
     pub max_iterations: usize,
     /// Relaxation ω ∈ (0, 2) of the local updates (-).
     pub relaxation: f64,
-    /// Nodes whose gap exceeds this many cells are not candidates (-).
+    /// Nodes whose gap exceeds this many cells (plus what they can close in two steps at
+    /// their approach speed) are not candidates (-).
     pub gap_cells: f64,
 }
 
@@ -84,7 +85,7 @@ impl Default for ContactSettings {
             tolerance: 1e-6,
             max_iterations: 2000,
             relaxation: 1.0,
-            gap_cells: 1.0,
+            gap_cells: 0.1,
         }
     }
 }

@@ -4,6 +4,7 @@
 //! stored as [`Sym`]: the in-plane components xx, yy, xy plus the out-of-plane zz, which
 //! plane strain keeps (ε_zz = 0 but σ_zz ≠ 0; plastic ε_zz ≠ 0).
 
+pub mod banded;
 pub mod polar;
 
 pub use polar::{hencky_increment, polar_rotation};

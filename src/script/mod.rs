@@ -73,6 +73,8 @@ pub enum Outcome {
     Finished {
         steps: u64,
         out_dir: Option<PathBuf>,
+        /// Wall time per stage (s), in pipeline order.
+        stages: Vec<(String, f64)>,
     },
     Planned,
 }
@@ -283,9 +285,13 @@ pub fn run(
     let mut sh = shared.borrow_mut();
     let finish = |sh: &mut Shared, status: crate::io::run_info::RunStatus| {
         let wall = sh.started.elapsed().as_secs_f64();
+        let stages = sh.scene.as_ref().map(stage_times).unwrap_or_default();
         if let (Some(out), Some(info)) = (sh.output.as_mut(), sh.run_info.as_mut()) {
             info.status = status;
             info.wall_time_s = wall;
+            for (name, t) in stages {
+                info.plan.details.push((format!("time in {name} (s)"), format!("{t:.3}")));
+            }
             let _ = out.flush();
             let _ = info.write(out.dir());
         }
@@ -302,6 +308,7 @@ pub fn run(
             let steps = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
             Ok(Outcome::Finished {
                 steps,
+                stages: sh.scene.as_ref().map(stage_times).unwrap_or_default(),
                 out_dir: sh.output.as_ref().map(|o| o.dir().to_path_buf()),
             })
         }
@@ -326,6 +333,15 @@ pub fn run(
             Err(ScriptError::Script(msg))
         }
     }
+}
+
+/// Seconds spent in each stage that ran.
+pub fn stage_times(s: &Scene) -> Vec<(String, f64)> {
+    crate::scene::Stage::ALL
+        .iter()
+        .filter(|st| s.counters.calls(**st) > 0)
+        .map(|st| (st.name().to_string(), s.counters.seconds(*st)))
+        .collect()
 }
 
 pub(crate) fn terminate<T>(token: &str) -> Result<T, Box<EvalAltResult>> {

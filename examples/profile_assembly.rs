@@ -1,0 +1,58 @@
+//! Rust API example: an assembly of discs in a box, compressed by the top wall; prints
+//! the stage times of a few steps. Run: cargo run --release --example profile_assembly -- 30 6
+use mpmcd::generate::PackingSpec;
+use mpmcd::material::{LinearElastic, Material};
+use mpmcd::math::Vec2;
+use mpmcd::{Scene, SolverSettings};
+
+fn main() -> mpmcd::Result<()> {
+    let args: Vec<f64> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
+    let count = *args.first().unwrap_or(&30.0) as usize;
+    let cells = *args.get(1).unwrap_or(&6.0);
+    let steps = *args.get(2).unwrap_or(&20.0) as usize;
+    let spec = PackingSpec { count, ..Default::default() };
+    let p = spec.generate()?;
+    let d_mean = (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3);
+    let settings = SolverSettings { dt: 5e-6, flip: 0.0, ..Default::default() };
+    let mut s = Scene::new(d_mean / cells, settings)?;
+    let m = s.add_material(Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?));
+    for d in &p.discs {
+        s.add_disc(Vec2::new(d.center[0], d.center[1]), d.radius, m, Vec2::zeros())?;
+    }
+    s.add_wall(Vec2::new(0.0, p.box_min[1]), Vec2::new(0.0, 1.0), 0.0)?;
+    let top = s.add_wall(Vec2::new(0.0, p.box_max[1]), Vec2::new(0.0, -1.0), 0.0)?;
+    s.add_wall(Vec2::new(p.box_min[0], 0.0), Vec2::new(1.0, 0.0), 0.0)?;
+    s.add_wall(Vec2::new(p.box_max[0], 0.0), Vec2::new(-1.0, 0.0), 0.0)?;
+    s.walls[top].velocity = Vec2::new(0.0, -2.0);
+    println!("bodies {} points {}", s.bodies.len(), s.point_count());
+    let t0 = std::time::Instant::now();
+    for _ in 0..steps {
+        let r = match s.step() { Ok(r) => r, Err(e) => { println!("{e}"); break; } };
+        let mut vmin = f64::INFINITY; let mut vmax: f64 = 0.0; let mut smax: f64 = 0.0; let mut worst = 0;
+        for b in &s.bodies { for i in 0..b.points.len() { let q = b.points.volume[i]/b.points.volume0[i]; if q < vmin { vmin = q; worst = b.id; } vmax = vmax.max(q); smax = smax.max(b.points.state[i].stress.von_mises()); } }
+        let rmax = s.contacts.iter().map(|c| c.impulse[0]).fold(0.0, f64::max);
+        if std::env::var("DBG").is_ok() && vmin < 0.3 {
+            let b = &s.bodies[worst];
+            let (mut qi, mut qm) = (0, f64::INFINITY);
+            for i in 0..b.points.len() { let q = b.points.volume[i]/b.points.volume0[i]; if q < qm { qm = q; qi = i; } }
+            let c = b.center_of_mass();
+            println!("body {} center ({:.3e},{:.3e}) r {:.3e} worst point ({:.3e},{:.3e}) q {:.3}", worst, c.x, c.y, (b.volume()/3.14159).sqrt(), b.points.position[qi].x, b.points.position[qi].y, qm);
+            let h = s.grid.cell;
+            for ct in s.contacts.iter().filter(|ct| ct.b == worst || matches!(ct.a, mpmcd::contact::Partner::Body{body, ..} if body == worst)) {
+                let x = s.grid.node_position(ct.node);
+                if (x - b.points.position[qi]).norm() < 2.5 * h && ct.impulse[0] > 0.0 {
+                    println!("  node ({:+.2},{:+.2})h from pt, a {:?} b {} n ({:+.2},{:+.2}) gap {:+.3}h r {:.2e}", (x.x-b.points.position[qi].x)/h, (x.y-b.points.position[qi].y)/h, ct.a, ct.b, ct.normal.x, ct.normal.y, ct.gap/h, ct.impulse[0]);
+                }
+            }
+            break;
+        }
+        if s.step_count % 10 == 0 || vmin < 0.5 { println!("step {} contacts {} active {} nlgs {} res {:.1e} V/V0 [{:.3}, {:.3}] body {} vm_max {:.3e} rmax {:.3e}", s.step_count, r.contact.contacts, r.contact.active, r.contact.iterations, r.contact.residual, vmin, vmax, worst, smax, rmax); }
+    }
+    let el = t0.elapsed().as_secs_f64();
+    println!("{:.4} s/step", el / steps as f64);
+    for st in mpmcd::scene::Stage::ALL {
+        println!("  {:20} {:8.4} s/step", st.name(), s.counters.seconds(st) / steps as f64);
+    }
+    println!("{}", s.solver_summary());
+    Ok(())
+}

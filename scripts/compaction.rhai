@@ -1,0 +1,135 @@
+// Uniaxial compaction of an assembly of soft discs (paper §4, Figs. 2–5).
+// Discs with diameters uniform by volume fraction in [d_min, d_max] are packed at random
+// in a box; the top wall moves down at `speed`, the others are fixed. No friction, no
+// gravity. All units SI (m, s, Pa); forces per metre of thickness.
+//
+//   mpmcd scripts/compaction.rhai
+//   mpmcd scripts/compaction.rhai --set material=\"plastic\" --set H=1e6
+
+let count = param("count", 300);
+let d_min = param("d_min", 2.0e-3);        // smallest diameter (m)
+let d_max = param("d_max", 4.0e-3);        // largest diameter (m)
+let seed = param("seed", 1);
+let material = param("material", "elastic"); // "elastic" | "plastic"
+let E = param("E", 10.0e6);                // Young's modulus (Pa)
+let nu = param("nu", 0.45);
+let rho = param("rho", 1000.0);            // density (kg/m³)
+let yield_stress = param("yield_stress", 0.4e6); // (Pa), plastic only
+let H = param("H", 1.0e6);                 // hardening modulus (Pa), plastic only
+let speed = param("speed", 2.0);           // top wall speed (m/s)
+let friction = param("friction", 0.0);     // Coulomb coefficient, discs and walls
+let phi_start = param("phi_start", 0.9);   // packing stops at jamming or at this fraction
+let phi_max = param("phi_max", 0.97);      // final packing fraction
+let cells = param("cells", 6.0);           // cells across the mean diameter
+let dt = param("dt", 5.0e-6);              // time step (s)
+let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
+
+if d_min <= 0.0 || d_max < d_min {
+    throw `d_min = ${d_min} m and d_max = ${d_max} m: need 0 < d_min <= d_max`;
+}
+let mat = if material == "plastic" {
+    von_mises(#{ young: E, poisson: nu, density: rho, yield_stress: yield_stress, hardening: H })
+} else if material == "elastic" {
+    elastic(#{ young: E, poisson: nu, density: rho })
+} else {
+    throw `material = "${material}": allowed "elastic" or "plastic"`;
+};
+
+let p = packing(#{ count: count, d_min: d_min, d_max: d_max, seed: seed, target_fraction: phi_start });
+// Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
+let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
+let s = scene(#{ cell: d_mean / cells, dt: dt, flip: 0.0, friction: friction });
+for d in p.discs {
+    s.add_disc(#{ center: d.center, radius: d.radius, material: mat });
+}
+let lo = p.box_min;
+let hi = p.box_max;
+let bottom = s.add_wall(#{ point: [0.0, lo[1]], normal: [0.0, 1.0], friction: friction });
+let top = s.add_wall(#{ point: [0.0, hi[1]], normal: [0.0, -1.0], friction: friction });
+s.add_wall(#{ point: [lo[0], 0.0], normal: [1.0, 0.0], friction: friction });
+s.add_wall(#{ point: [hi[0], 0.0], normal: [-1.0, 0.0], friction: friction });
+top.velocity = [0.0, -speed];
+
+let width = hi[0] - lo[0];
+let h0 = hi[1] - lo[1];
+let phi0 = p.fraction;
+if phi_max <= phi0 {
+    throw `phi_max = ${phi_max} is not above the starting packing fraction ${phi0}`;
+}
+if phi_max >= 1.0 {
+    throw `phi_max = ${phi_max}: allowed (start fraction, 1)`;
+}
+let height = || top.point[1] - bottom.point[1];
+let phi = |st| st.particle_volume / (width * (top.point[1] - bottom.point[1]));
+
+s.progress = |st| {
+    let f = st.particle_volume / (width * (top.point[1] - bottom.point[1]));
+    #{ fraction: (f - phi0) / (phi_max - phi0),
+       message: `Φ = ${(f * 1000.0).round() / 1000.0}, σ = ${(bottom.normal_force / width / 1000.0).round()} kPa` }
+};
+s.every(dt, |st| {
+    let h = top.point[1] - bottom.point[1];
+    st.record(#{
+        packing_fraction: st.particle_volume / (width * h),
+        stress: bottom.normal_force / width,
+        stress_top: top.normal_force / width,
+        strain: (h / h0).ln(),
+        coordination: st.coordination,
+        mean_max_curvature: st.mean_max_curvature,
+        plastic_fraction: st.plastic_fraction,
+    });
+});
+s.every(vtk_every * h0 / phi0 / speed, |st| st.write_vtk());
+s.run_until(|st| st.particle_volume / (width * (top.point[1] - bottom.point[1])) >= phi_max);
+s.write_vtk();
+
+// ---- Post-processing: the paper's models fitted to this run, and its figures.
+let phi = s.history("packing_fraction");
+let sig = s.history("stress");
+let z = s.history("coordination");
+let kappa = s.history("mean_max_curvature");
+let fit = if material == "plastic" {
+    s.fit_compaction(#{ file: "fit.ron", young: E, poisson: nu, yield_stress: yield_stress, hardening: H })
+} else {
+    s.fit_compaction(#{ file: "fit.ron", young: E, poisson: nu })
+};
+let label = if material == "plastic" { `plastic, H = ${H / 1.0e6} MPa` } else { "elastic" };
+s.plot(#{ file: "phi_sigma.png", title: "Packing fraction against applied stress (Fig. 3b)",
+          x_label: "applied stress σ (Pa)", y_label: "packing fraction Φ",
+          series: [#{ label: label, x: sig, y: phi }] });
+s.plot(#{ file: "curvature.png", title: "Mean maximum particle curvature (Fig. 3a)",
+          x_label: "applied stress σ (Pa)", y_label: "κ·⟨d⟩",
+          series: [#{ label: label, x: sig, y: kappa }] });
+if "phi_c" in fit {
+    let pc = fit.phi_c;
+    let sc = fit.sigma_c;
+    let ds = [];
+    for x in sig { ds.push(x - sc); }
+    let dm = [];
+    for x in fit.model_stress { dm.push(x - sc); }
+    let dp = [];
+    for x in fit.paper_stress { dp.push(x - sc); }
+    s.plot(#{ file: "excess_stress.png", title: "Excess stress beyond jamming (Fig. 4)",
+              x_label: "packing fraction Φ", y_label: "σ − σc (Pa)",
+              series: [#{ label: label, x: phi, y: ds, style: "markers" },
+                       #{ label: "model, fitted constants", x: fit.model_phi, y: dm },
+                       #{ label: "model, paper's constants", x: fit.model_phi, y: dp, style: "dashed" }] });
+    if "z_c" in fit {
+        let zc = fit.z_c;
+        let dphi = [];
+        let dz = [];
+        for i in 0..phi.len() {
+            if phi[i] > pc && z[i] > zc { dphi.push(phi[i] - pc); dz.push(z[i] - zc); }
+        }
+        if dphi.len() > 1 {
+            let half = [];
+            let a = dz[dz.len() - 1] / dphi[dphi.len() - 1].sqrt();
+            for x in dphi { half.push(a * x.sqrt()); }
+            s.plot(#{ file: "coordination.png", title: "Excess coordination (Fig. 5, Eq. 17)",
+                      x_label: "Φ − Φc", y_label: "Z − Zc", log_x: true, log_y: true,
+                      series: [#{ label: label, x: dphi, y: dz, style: "markers" },
+                               #{ label: "slope 1/2", x: dphi, y: half, style: "dashed" }] });
+        }
+    }
+    print(`jamming Φc = ${pc}, σc = ${sc} Pa; Z exponent ${fit.z_exponent ?? "n/a"}`);
+}
