@@ -4,7 +4,7 @@
 // gravity. All units SI (m, s, Pa); forces per metre of thickness.
 //
 //   mpmcd scripts/compaction.rhai
-//   mpmcd scripts/compaction.rhai --set material=\"plastic\" --set H=1e6
+//   mpmcd scripts/compaction.rhai --set material=plastic --set H=1e6
 
 let count = param("count", 300);
 let d_min = param("d_min", 2.0e-3);        // smallest diameter (m)
