@@ -58,6 +58,10 @@ pub struct Body {
     pub surface: Vec<Vec2>,
 }
 
+/// Most material points one body may have (a guard against a mistyped `cell` or
+/// `radius` that would fill the memory).
+pub const MAX_POINTS_PER_BODY: usize = 20_000_000;
+
 impl Body {
     /// A disc of radius `radius` (m) centred at `center`, filled with `per_cell`×`per_cell`
     /// points per grid cell of size `cell` (points at the cell sub-centres that fall inside
@@ -87,6 +91,17 @@ impl Body {
             return Err(Error::range("points_per_cell", per_cell, "allowed 1 to 8"));
         }
         let sub = cell / per_cell as f64;
+        // Refuse before allocating: the candidate lattice spans (2r/sub + 3)² sites.
+        let span = 2.0 * radius / sub + 3.0;
+        let reach = (center.x.abs().max(center.y.abs()) + radius) / sub;
+        if !(span * span <= MAX_POINTS_PER_BODY as f64 && reach < 1e15) {
+            return Err(Error::Scene(format!(
+                "a disc of radius {radius} m on points {sub:e} m apart (cell {cell:e} m, \
+                 {per_cell}×{per_cell} per cell) has about {:.1e} material points; at most \
+                 {MAX_POINTS_PER_BODY:.0e} per body are allowed: use a larger `cell`",
+                std::f64::consts::PI * (radius / sub).powi(2)
+            )));
+        }
         let lo_i = ((center.x - radius) / sub).floor() as i64 - 1;
         let hi_i = ((center.x + radius) / sub).ceil() as i64 + 1;
         let lo_j = ((center.y - radius) / sub).floor() as i64 - 1;

@@ -36,12 +36,25 @@ struct Cli {
     /// Print the effects plan and the work estimate, without stepping.
     #[arg(long)]
     plan: bool,
-    /// Sandbox: maximum number of script operations for the whole run.
+    /// Sandbox: maximum number of script operations for the whole run (callbacks included).
     #[arg(long, value_name = "N")]
     max_operations: Option<u64>,
+    /// Sandbox: maximum depth of nested function calls in the script.
+    #[arg(long, value_name = "N")]
+    max_call_levels: Option<usize>,
+    /// Sandbox: maximum length of a script string (bytes).
+    #[arg(long, value_name = "N")]
+    max_string_size: Option<usize>,
+    /// Sandbox: maximum number of elements of a script array.
+    #[arg(long, value_name = "N")]
+    max_array_size: Option<usize>,
 }
 
 fn main() {
+    // A panic is a bug in mpmcd: say so, and where; the run then ends with status 1.
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("mpmcd: internal error (please report it): {info}");
+    }));
     let code = match run() {
         Ok(()) => 0,
         Err(e) => {
@@ -61,7 +74,9 @@ fn run() -> Result<(), ScriptError> {
             print!("{e}");
             std::process::exit(0);
         }
-        ScriptError::Usage(e.to_string().trim_end().to_string())
+        let text = e.to_string();
+        let text = text.trim_end();
+        ScriptError::Usage(text.strip_prefix("error: ").unwrap_or(text).to_string())
     })?;
     let mut sets = Vec::new();
     for s in &cli.sets {
@@ -87,6 +102,15 @@ fn run() -> Result<(), ScriptError> {
     let mut limits = Limits::default();
     if let Some(n) = cli.max_operations {
         limits.max_operations = n;
+    }
+    if let Some(n) = cli.max_call_levels {
+        limits.max_call_levels = n;
+    }
+    if let Some(n) = cli.max_string_size {
+        limits.max_string_size = n;
+    }
+    if let Some(n) = cli.max_array_size {
+        limits.max_array_size = n;
     }
     let opts = RunOptions {
         script: cli.script.clone(),

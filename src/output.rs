@@ -59,6 +59,26 @@ impl Output {
             });
         }
         let full = self.dir.join(p);
+        // A symbolic link inside the output directory must not lead out of it: the
+        // nearest existing ancestor must resolve to a place inside the directory.
+        let mut existing = full.parent().unwrap_or(&self.dir).to_path_buf();
+        while !existing.exists() && existing.pop() {}
+        let inside = match (existing.canonicalize(), self.dir.canonicalize()) {
+            (Ok(p), Ok(d)) => p.starts_with(d),
+            _ => false,
+        };
+        let is_link = full
+            .symlink_metadata()
+            .map(|m| m.file_type().is_symlink())
+            .unwrap_or(false);
+        if !inside || is_link {
+            return Err(Error::BadParameter {
+                name: "file".into(),
+                message: format!(
+                    "`{name}` leads out of the output directory through a symbolic link"
+                ),
+            });
+        }
         if let Some(parent) = full.parent() {
             crate::io::atomic::ensure_dir(parent)?;
         }

@@ -4,6 +4,7 @@ use std::sync::atomic::Ordering;
 
 use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext};
 
+use super::errors::in_callback;
 use super::maps::*;
 use super::{Every, Progress, ScriptError, SharedRef};
 use crate::implicit::Kinematics;
@@ -91,7 +92,11 @@ fn with_output<T>(
         .or_else(|_| err("the scene is busy (called from inside a step)"))?;
     let b = &mut *b;
     if b.opts.plan_only {
-        return err("no output in --plan mode");
+        // `--plan`: the scene as built when the first output is asked for is the plan.
+        if let Some(s) = b.scene.as_ref() {
+            print_plan(s, None);
+        }
+        return super::terminate(PLAN_DONE);
     }
     if b.output.is_none() {
         let out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
@@ -267,6 +272,28 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         with_scene(&sh, |s| print_plan(s, None))?;
         return super::terminate(PLAN_DONE);
     }
+    // One run at a time: a run_until from inside an observer or closure is refused.
+    {
+        let mut b = sh
+            .try_borrow_mut()
+            .or_else(|_| err("the scene is busy (called from inside a step)"))?;
+        if b.running {
+            return err(
+                "run_until cannot be called while the scene runs (from an observer, a \
+                 wall velocity or a run_until closure); call it at the top level of the script",
+            );
+        }
+        b.running = true;
+    }
+    struct Running(SharedRef);
+    impl Drop for Running {
+        fn drop(&mut self) {
+            if let Ok(mut b) = self.0.try_borrow_mut() {
+                b.running = false;
+            }
+        }
+    }
+    let _running = Running(sh.clone());
     // Output directory and run.ron (status running) before the first step.
     with_output(&sh, |_, _| Ok(()))?;
     {
@@ -307,13 +334,17 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             due
         };
         for f in due {
-            let _ = f.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+            let _ = f
+                .call_within_context::<Dynamic>(&ctx, (h.clone(),))
+                .map_err(|e| in_callback(e, "in an `every` observer", ctx.call_position()))?;
         }
-        let done = pred.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+        let done = pred
+            .call_within_context::<Dynamic>(&ctx, (h.clone(),))
+            .map_err(|e| in_callback(e, "in the run_until closure", ctx.call_position()))?;
         let Some(done) = done.clone().try_cast::<bool>() else {
             return err(format!(
                 "run_until's closure must return true or false, got {}",
-                done.type_name()
+                type_of(&done)
             ));
         };
         if done {
@@ -323,17 +354,21 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             let step = with_scene(&sh, |s| s.step_count)?;
             let _ = with_output(&sh, |o, s| o.write_vtk(s));
             sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!(
-                "stopped by the user at step {step}"
+                "stopped by the user (Ctrl-C) at step {step}"
             )));
-            return err("interrupted");
+            return super::terminate(super::INTERRUPTED);
         }
         // Wall velocities from the script's closures (evaluated at the start of the step).
         let motions: Vec<(usize, FnPtr)> = sh.borrow().motions.clone();
         if !motions.is_empty() {
             let t = with_scene(&sh, |s| s.time)?;
             for (id, f) in motions {
-                let v = f.call_within_context::<Dynamic>(&ctx, (t,))?;
-                let v = as_vec2(&v, "wall velocity")?;
+                let what = format!("in the velocity closure of wall {id}");
+                let v = f
+                    .call_within_context::<Dynamic>(&ctx, (t,))
+                    .map_err(|e| in_callback(e, &what, ctx.call_position()))?;
+                let v = as_vec2(&v, "velocity")
+                    .map_err(|e| in_callback(e, &what, ctx.call_position()))?;
                 with_scene_mut(&sh, |s| {
                     s.walls[id].velocity = v;
                     Ok(())
@@ -359,7 +394,9 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             message: String::new(),
         })?;
         if let Some(f) = progress {
-            let v = f.call_within_context::<Dynamic>(&ctx, (h.clone(),))?;
+            let v = f
+                .call_within_context::<Dynamic>(&ctx, (h.clone(),))
+                .map_err(|e| in_callback(e, "in the progress closure", ctx.call_position()))?;
             if let Some(m) = v.clone().try_cast::<Map>() {
                 if let Some(x) = m.get("fraction") {
                     pr.fraction = Some(as_f64(x, "fraction")?);
@@ -432,15 +469,17 @@ fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
         let label = m.get("label").map(|v| v.to_string()).unwrap_or_default();
         out.push(Series::new(label, x.into_iter().zip(y).collect(), style));
     }
+    let flag = |k: &str| -> RResult<bool> {
+        match map.get(k) {
+            None => Ok(false),
+            Some(v) => v
+                .as_bool()
+                .or_else(|_| err(format!("`{k}` must be true or false, got {}", type_of(v)))),
+        }
+    };
     let axes = Axes {
-        log_x: map
-            .get("log_x")
-            .and_then(|v| v.as_bool().ok())
-            .unwrap_or(false),
-        log_y: map
-            .get("log_y")
-            .and_then(|v| v.as_bool().ok())
-            .unwrap_or(false),
+        log_x: flag("log_x")?,
+        log_y: flag("log_y")?,
         ..Default::default()
     };
     let (title, xl, yl) = (text("title"), text("x_label"), text("y_label"));

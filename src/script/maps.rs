@@ -18,6 +18,16 @@ pub fn engine_result<T>(r: crate::Result<T>) -> RResult<T> {
     r.or_else(|e| err(e.to_string()))
 }
 
+/// The type of a value as the script sees it (`f64`, `string`, `Material`, …).
+pub fn type_of(v: &Dynamic) -> String {
+    let t = v.type_name();
+    let last = t.rsplit("::").next().unwrap_or(t);
+    match last {
+        "ImmutableString" | "&str" | "String" => "string".into(),
+        l => l.strip_suffix("Handle").unwrap_or(l).to_string(),
+    }
+}
+
 /// Levenshtein distance, for "did you mean" suggestions.
 pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
@@ -68,7 +78,11 @@ pub fn as_f64(v: &Dynamic, name: &str) -> RResult<f64> {
     } else if let Some(i) = v.clone().try_cast::<i64>() {
         Ok(i as f64)
     } else {
-        err(format!("`{name}` must be a number, got {}", v.type_name()))
+        err(format!(
+            "`{name}` must be a number{}, got {}",
+            unit_note(name),
+            type_of(v)
+        ))
     }
 }
 
@@ -82,7 +96,31 @@ pub fn f64_or(map: &Map, key: &str, default: f64) -> RResult<f64> {
 pub fn f64_req(map: &Map, key: &str, context: &str) -> RResult<f64> {
     match map.get(key) {
         Some(v) => as_f64(v, key),
-        None => err(format!("{context} needs `{key}`")),
+        None => err(format!("{context} needs `{key}`{}", unit_note(key))),
+    }
+}
+
+/// The SI unit of a map key of the scripting API, for error messages (`""` when unknown).
+pub fn unit_of(key: &str) -> &'static str {
+    match key {
+        "young" | "yield_stress" | "hardening" => "Pa",
+        "density" => "kg/m³",
+        "poisson" | "theta" | "flip" | "friction" | "newton_tolerance" | "contact_tolerance"
+        | "contact_relaxation" => "-",
+        "cell" | "radius" | "center" | "point" => "m",
+        "dt" => "s",
+        "velocity" => "m/s",
+        "gravity" => "m/s²",
+        "normal" => "unit vector, -",
+        _ => "",
+    }
+}
+
+/// ` (UNIT)` for a key with a known unit.
+fn unit_note(key: &str) -> String {
+    match unit_of(key) {
+        "" => String::new(),
+        u => format!(" ({u})"),
     }
 }
 
@@ -103,8 +141,9 @@ pub fn usize_or(map: &Map, key: &str, default: usize) -> RResult<usize> {
 pub fn as_vec2(v: &Dynamic, name: &str) -> RResult<crate::math::Vec2> {
     let Some(a) = v.clone().try_cast::<Array>() else {
         return err(format!(
-            "`{name}` must be an array [x, y], got {}",
-            v.type_name()
+            "`{name}` must be an array [x, y]{}, got {}",
+            unit_note(name),
+            type_of(v)
         ));
     };
     if a.len() != 2 {
@@ -113,10 +152,11 @@ pub fn as_vec2(v: &Dynamic, name: &str) -> RResult<crate::math::Vec2> {
             a.len()
         ));
     }
-    Ok(crate::math::Vec2::new(
-        as_f64(&a[0], name)?,
-        as_f64(&a[1], name)?,
-    ))
+    let (x, y) = (as_f64(&a[0], name)?, as_f64(&a[1], name)?);
+    if !(x.is_finite() && y.is_finite()) {
+        return err(format!("`{name}` must be finite, got [{x}, {y}]"));
+    }
+    Ok(crate::math::Vec2::new(x, y))
 }
 
 pub fn vec2_or(map: &Map, key: &str, default: crate::math::Vec2) -> RResult<crate::math::Vec2> {
@@ -129,7 +169,7 @@ pub fn vec2_or(map: &Map, key: &str, default: crate::math::Vec2) -> RResult<crat
 pub fn vec2_req(map: &Map, key: &str, context: &str) -> RResult<crate::math::Vec2> {
     match map.get(key) {
         Some(v) => as_vec2(v, key),
-        None => err(format!("{context} needs `{key}`")),
+        None => err(format!("{context} needs `{key}`{}", unit_note(key))),
     }
 }
 

@@ -4,6 +4,7 @@
 //! See docs/scripting.md for every function, key, unit and default.
 
 mod api;
+mod errors;
 pub mod maps;
 
 use std::cell::RefCell;
@@ -141,6 +142,39 @@ pub(crate) struct Shared {
     pub failure: Option<ScriptError>,
     pub started: std::time::Instant,
     pub run_info: Option<RunInfo>,
+    /// `run_until` is stepping (a nested `run_until` is refused).
+    pub running: bool,
+}
+
+impl Shared {
+    fn new(
+        opts: RunOptions,
+        out_dir: PathBuf,
+        script_text: String,
+        sink: Box<dyn FnMut(&Progress)>,
+        interrupt: Arc<AtomicBool>,
+    ) -> Shared {
+        Shared {
+            scene: None,
+            output: None,
+            every: Vec::new(),
+            motions: Vec::new(),
+            progress: None,
+            params: Params {
+                sets: opts.sets.clone(),
+                resolved: Vec::new(),
+            },
+            opts,
+            out_dir,
+            script_text,
+            sink,
+            interrupt,
+            failure: None,
+            started: std::time::Instant::now(),
+            run_info: None,
+            running: false,
+        }
+    }
 }
 
 pub(crate) type SharedRef = Rc<RefCell<Shared>>;
@@ -173,41 +207,14 @@ pub fn default_out_dir(script: &Path) -> PathBuf {
     PathBuf::from("out").join(stem)
 }
 
-/// Strips Rhai's own " (line L, position P)" suffix: the position is printed up front.
-fn strip_position(msg: &str) -> String {
-    if let Some(i) = msg.rfind(" (line ") {
-        if msg.ends_with(')') {
-            return msg[..i].to_string();
-        }
-    }
-    msg.to_string()
+/// `file:line:column: message` for a Rhai error (without the engine's name lists; see
+/// [`run`] for the full messages).
+pub fn format_error(file: &Path, e: &EvalAltResult) -> String {
+    errors::format_error(file, e, None, &Limits::default(), None)
 }
 
-/// `file:line:column: message` for a Rhai error.
-pub fn format_error(file: &Path, e: &EvalAltResult) -> String {
-    // Errors inside functions and closures: report the innermost position.
-    let mut inner = e;
-    let mut pos = e.position();
-    while let EvalAltResult::ErrorInFunctionCall(_, _, ie, p) = inner {
-        if !p.is_none() {
-            pos = *p;
-        }
-        inner = ie;
-        if !inner.position().is_none() {
-            pos = inner.position();
-        }
-    }
-    let msg = match inner {
-        EvalAltResult::ErrorRuntime(d, _) => d.to_string(),
-        other => strip_position(&other.to_string()),
-    };
-    let file = file.display();
-    match (pos.line(), pos.position()) {
-        (Some(l), Some(c)) => format!("{file}:{l}:{c}: {msg}"),
-        (Some(l), None) => format!("{file}:{l}: {msg}"),
-        _ => format!("{file}: {msg}"),
-    }
-}
+/// Token of the `ErrorTerminated` raised when Ctrl-C arrives while script code runs.
+pub(crate) const INTERRUPTED: &str = "mpmcd-interrupted";
 
 /// Builds the sandboxed engine with the mpmcd API registered.
 pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
@@ -221,8 +228,44 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     // No file access from scripts: no module imports, no eval of generated code.
     engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
     engine.disable_symbol("eval");
+    // Rhai counts operations per call of a callback; this counter is for the whole run
+    // (callbacks included). Ctrl-C also stops script code outside `run_until`.
+    let flag = shared.borrow().interrupt.clone();
+    let ops = std::sync::atomic::AtomicU64::new(0);
+    let max_ops = limits.max_operations;
+    engine.on_progress(move |_| {
+        use std::sync::atomic::Ordering::Relaxed;
+        if flag.load(Relaxed) {
+            return Some(rhai::Dynamic::from(INTERRUPTED.to_string()));
+        }
+        if max_ops > 0 && ops.fetch_add(1, Relaxed) >= max_ops {
+            return Some(rhai::Dynamic::from(errors::OPERATIONS.to_string()));
+        }
+        None
+    });
     api::register(&mut engine, shared);
     engine
+}
+
+/// Signatures of the registered mpmcd API (`include_std`: also Rhai's standard library),
+/// as Rhai prints them, e.g. `add_disc(_: Scene, _: Map) -> Body`.
+pub fn api_signatures(include_std: bool) -> Vec<String> {
+    let shared: SharedRef = Rc::new(RefCell::new(Shared::new(
+        RunOptions {
+            script: PathBuf::from("none.rhai"),
+            sets: Vec::new(),
+            out: None,
+            force: false,
+            plan_only: true,
+            limits: Limits::default(),
+            threads: 1,
+        },
+        PathBuf::from("out"),
+        String::new(),
+        Box::new(|_| {}),
+        Arc::new(AtomicBool::new(false)),
+    )));
+    build_engine(&shared, &Limits::default()).gen_fn_signatures(include_std)
 }
 
 /// Runs a script to the end.
@@ -256,30 +299,41 @@ pub fn run(
         .unwrap_or_else(|| default_out_dir(&opts.script));
     let limits = opts.limits;
     let plan_only = opts.plan_only;
-    let shared: SharedRef = Rc::new(RefCell::new(Shared {
-        scene: None,
-        output: None,
-        every: Vec::new(),
-        motions: Vec::new(),
-        progress: None,
-        params: Params {
-            sets: opts.sets.clone(),
-            resolved: Vec::new(),
-        },
-        opts: opts.clone(),
+    let shared: SharedRef = Rc::new(RefCell::new(Shared::new(
+        opts.clone(),
         out_dir,
-        script_text: text.clone(),
+        text.clone(),
         sink,
         interrupt,
-        failure: None,
-        started: std::time::Instant::now(),
-        run_info: None,
-    }));
+    )));
     let engine = build_engine(&shared, &limits);
+    let fmt = |e: &EvalAltResult| {
+        errors::format_error(&opts.script, e, Some(&engine), &limits, Some(&text))
+    };
     let ast = engine
         .compile(&text)
-        .map_err(|e| ScriptError::Script(format_error(&opts.script, &e.into())))?;
-    let result = engine.run_ast(&ast);
+        .map_err(|e| ScriptError::Script(fmt(&e.into())))?;
+    // A panic is a bug in mpmcd, not in the script: it ends the run as a failure (the
+    // panic hook has printed where), and what was written stays valid.
+    let result =
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| engine.run_ast(&ast))) {
+            Ok(r) => r,
+            Err(payload) => {
+                let what = payload
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_default();
+                let msg = format!("internal error (a bug in mpmcd, please report it): {what}");
+                if let Ok(mut sh) = shared.try_borrow_mut() {
+                    sh.failure = Some(ScriptError::Run(msg.clone()));
+                }
+                Err(Box::new(EvalAltResult::ErrorRuntime(
+                    msg.into(),
+                    Position::NONE,
+                )))
+            }
+        };
     let mut sh = shared.borrow_mut();
     let finish = |sh: &mut Shared, status: crate::io::run_info::RunStatus| {
         let wall = sh.started.elapsed().as_secs_f64();
@@ -295,6 +349,12 @@ pub fn run(
             if plan_only {
                 return Ok(Outcome::Planned);
             }
+            // A run failure the script caught with try/catch still fails the run.
+            if let Some(f) = sh.failure.take() {
+                let status = crate::io::run_info::RunStatus::Failed(f.message().to_string());
+                finish(&mut sh, status);
+                return Err(f);
+            }
             if let Some(out) = sh.output.as_mut() {
                 out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
             }
@@ -306,9 +366,15 @@ pub fn run(
             })
         }
         Err(e) => {
-            if let EvalAltResult::ErrorTerminated(tok, _) = &*e {
+            if let EvalAltResult::ErrorTerminated(tok, _) = errors::innermost(&e) {
                 if tok.to_string() == api::PLAN_DONE {
                     return Ok(Outcome::Planned);
+                }
+                if tok.to_string() == INTERRUPTED && sh.failure.is_none() {
+                    let step = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+                    sh.failure = Some(ScriptError::Interrupted(format!(
+                        "stopped by the user (Ctrl-C) at step {step}"
+                    )));
                 }
             }
             if let Some(f) = sh.failure.take() {
@@ -321,7 +387,7 @@ pub fn run(
                 finish(&mut sh, status);
                 return Err(f);
             }
-            let msg = format_error(&opts.script, &e);
+            let msg = fmt(&e);
             finish(&mut sh, crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
