@@ -1255,7 +1255,12 @@ impl FitReport {
         };
         rep.fill_jamming(curve, &j);
         let (p, s, z) = curve.beyond(&j);
-        let free = [ElasticParam::FE, ElasticParam::FG, ElasticParam::C1, ElasticParam::C2];
+        let free = [
+            ElasticParam::FE,
+            ElasticParam::FG,
+            ElasticParam::C1,
+            ElasticParam::C2,
+        ];
         if p.len() > free.len() {
             let mut init = ElasticModel::paper(young, poisson);
             init.p_c = 1.0 - j.phi_c;

@@ -123,7 +123,9 @@ pub fn max_curvature(surface: &[crate::math::Vec2], cell: f64) -> f64 {
     if n < 3 {
         return 0.0;
     }
-    let perimeter: f64 = (0..n).map(|i| (surface[(i + 1) % n] - surface[i]).norm()).sum();
+    let perimeter: f64 = (0..n)
+        .map(|i| (surface[(i + 1) % n] - surface[i]).norm())
+        .sum();
     let spacing = perimeter / n as f64;
     let k = ((cell / spacing).round() as usize).clamp(1, (n - 1) / 2);
     let mut best: f64 = 0.0;

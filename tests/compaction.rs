@@ -18,7 +18,13 @@ fn column(dir: &Path, name: &str) -> Vec<f64> {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let k = header.iter().position(|h| *h == name).unwrap();
     lines
-        .map(|l| l.split(',').nth(k).unwrap().parse::<f64>().unwrap_or(f64::NAN))
+        .map(|l| {
+            l.split(',')
+                .nth(k)
+                .unwrap()
+                .parse::<f64>()
+                .unwrap_or(f64::NAN)
+        })
         .collect()
 }
 
@@ -53,8 +59,14 @@ fn bad_input_is_refused_before_stepping() {
         let o = run(&out, &set);
         assert_eq!(o.status.code(), Some(2), "{set:?}");
         let e = String::from_utf8_lossy(&o.stderr);
-        assert!(e.contains(needle) && e.contains("compaction.rhai:"), "{set:?}: {e}");
-        assert!(!out.join("history.csv").exists(), "{set:?}: no step was taken");
+        assert!(
+            e.contains(needle) && e.contains("compaction.rhai:"),
+            "{set:?}: {e}"
+        );
+        assert!(
+            !out.join("history.csv").exists(),
+            "{set:?}: no step was taken"
+        );
     }
 }
 
@@ -70,11 +82,18 @@ fn compaction_passes_jamming_and_orders_materials() {
     for (name, extra) in &cases {
         let out = dir.path().join(name);
         let o = run(&out, extra);
-        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let phi = column(&out, "packing_fraction");
         let sigma = column(&out, "stress");
         assert!(*phi.last().unwrap() >= 0.93, "{name} reaches the target");
-        assert!(phi.iter().chain(&sigma).all(|x| x.is_finite()), "{name}: finite history");
+        assert!(
+            phi.iter().chain(&sigma).all(|x| x.is_finite()),
+            "{name}: finite history"
+        );
         // Stress at Φ = 0.9: averaged over the samples in [0.895, 0.905] (the dynamic
         // loading at 2 m/s makes single samples noisy).
         let sel: Vec<f64> = phi

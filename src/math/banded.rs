@@ -143,7 +143,9 @@ mod tests {
         }
         f.factorize().unwrap();
         let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let mut y: Vec<f64> = (0..n).map(|i| (0..n).map(|k| a(i, k) * x[k]).sum()).collect();
+        let mut y: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|k| a(i, k) * x[k]).sum())
+            .collect();
         f.solve_in_place(&mut y);
         for i in 0..n {
             assert!((y[i] - x[i]).abs() < 1e-12, "{i}: {} vs {}", y[i], x[i]);
