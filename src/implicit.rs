@@ -59,8 +59,6 @@ pub struct BodySolver {
     pub nodes: Vec<[i64; 2]>,
     /// Lumped nodal mass m_I (kg/m).
     pub mass: Vec<f64>,
-    /// Mass of a node fully inside the body, ρ·cell² (kg/m): the scale of nodal masses.
-    pub full_node_mass: f64,
     /// Nodal velocity at the start of the step vⁿ (m/s).
     pub v_n: Vec<Vec2>,
     /// Internal force at the start of the step (N/m).
@@ -134,12 +132,6 @@ impl BodySolver {
         }
         // A node is active when the body has (non-denormal) mass there.
         let mean_mass = pts.mass.iter().sum::<f64>() / pts.len().max(1) as f64;
-        let total_volume: f64 = pts.volume.iter().sum();
-        self.full_node_mass = if total_volume > 0.0 {
-            pts.mass.iter().sum::<f64>() / total_volume * cell * cell
-        } else {
-            0.0
-        };
         let thr = 1e-14 * mean_mass;
         self.slot_of.clear();
         self.slot_of.resize(np, NO_SLOT);

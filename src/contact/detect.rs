@@ -19,11 +19,6 @@ use crate::wall::WallPlane;
 /// Half-width of the band of nodes around a boundary that take part in contact (cells).
 const BAND_CELLS: f64 = 2.0;
 
-/// A node takes part in a body's contacts only where that body has at least this
-/// fraction of a full node's mass: the outermost nodes of the spline support carry almost
-/// no material, their velocity means little, and an impulse on them distorts the body.
-const CONTACT_MASS_FRACTION: f64 = 0.01;
-
 /// Fraction of an overlap (negative gap) removed per step, and the most it may remove per
 /// step in cells. Closing an open gap exactly is the Signorini condition; an existing
 /// overlap, though, is an error of the discretisation, and pushing it out within one step
@@ -81,9 +76,6 @@ pub fn wall_contacts(
                     continue;
                 }
                 for (slot, node) in solver.nodes.iter().enumerate() {
-                    if solver.mass[slot] < CONTACT_MASS_FRACTION * solver.full_node_mass {
-                        continue;
-                    }
                     let x = Vec2::new(node[0] as f64 * cell, node[1] as f64 * cell);
                     let dw = wall.distance(&x);
                     if dw > 2.0 * band + gmax {
@@ -169,11 +161,6 @@ pub fn body_contacts(
                     let (Some(slot_a), Some(slot_b)) = (sa.slot(node), sb.slot(node)) else {
                         continue;
                     };
-                    if sa.mass[slot_a] < CONTACT_MASS_FRACTION * sa.full_node_mass
-                        || sb.mass[slot_b] < CONTACT_MASS_FRACTION * sb.full_node_mass
-                    {
-                        continue;
-                    }
                     let x = Vec2::new(i as f64 * cell, j as f64 * cell);
                     let inside = |lo: &Vec2, hi: &Vec2| {
                         x.x >= lo.x && x.y >= lo.y && x.x <= hi.x && x.y <= hi.y
