@@ -1,0 +1,105 @@
+//! The effects plan: every shipped script announces the stages it will run, and a stage
+//! outside the plan is never entered (stage counters).
+
+use std::process::Command;
+
+use mpmcd::material::{LinearElastic, Material, VonMises};
+use mpmcd::math::Vec2;
+use mpmcd::scene::Stage;
+use mpmcd::{Scene, SolverSettings};
+
+fn plan(args: &[&str]) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+        .arg("--plan")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+fn has(p: &str, effect: &str, value: &str) -> bool {
+    p.lines()
+        .any(|l| l.trim_start().starts_with(effect) && l.trim_end().ends_with(value))
+}
+
+#[test]
+fn shipped_scripts_announce_their_plan() {
+    let p = plan(&["scripts/single_disc.rhai"]);
+    assert!(
+        has(&p, "body-body contact", "no") && has(&p, "walls", "yes"),
+        "{p}"
+    );
+    assert!(
+        has(&p, "Newton iterations", "one linear solve per step"),
+        "{p}"
+    );
+    assert!(has(&p, "friction", "scalar frictionless contact"), "{p}");
+    let p = plan(&["scripts/single_disc.rhai", "--set", "yield_stress=0.4e6"]);
+    assert!(
+        has(&p, "plasticity", "yes") && has(&p, "Newton iterations", "yes"),
+        "{p}"
+    );
+    let p = plan(&["scripts/compaction.rhai", "--set", "count=20"]);
+    assert!(
+        has(&p, "body-body contact", "yes") && has(&p, "gravity", "no"),
+        "{p}"
+    );
+    assert!(has(&p, "plasticity", "no"), "{p}");
+    let p = plan(&[
+        "scripts/compaction.rhai",
+        "--set",
+        "count=20",
+        "--set",
+        "friction=0.3",
+    ]);
+    assert!(has(&p, "friction", "yes"), "{p}");
+    assert!(
+        p.contains("stages: wall_motion → particle_to_grid → contact_detection"),
+        "{p}"
+    );
+}
+
+fn disc_scene(material: Material) -> Scene {
+    let mut s = Scene::new(
+        2e-3,
+        SolverSettings {
+            dt: 1e-5,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = s.add_material(material);
+    s.add_disc(Vec2::new(0.0, 0.0), 0.01, m, Vec2::new(0.1, 0.0))
+        .unwrap();
+    s
+}
+
+#[test]
+fn a_lone_elastic_body_skips_contact_and_newton() {
+    let mut s = disc_scene(Material::LinearElastic(
+        LinearElastic::new(1e6, 0.3, 1000.0).unwrap(),
+    ));
+    for _ in 0..5 {
+        let r = s.step().unwrap();
+        assert_eq!(r.newton_iterations, 1, "one linear solve per step");
+    }
+    for st in [
+        Stage::WallMotion,
+        Stage::ContactDetection,
+        Stage::Delassus,
+        Stage::ContactSolve,
+    ] {
+        assert_eq!(s.counters.calls(st), 0, "{} ran", st.name());
+    }
+    assert_eq!(s.counters.calls(Stage::Factorize), 5);
+}
+
+#[test]
+fn a_plastic_body_runs_newton_but_no_contact() {
+    let e = LinearElastic::new(1e6, 0.3, 1000.0).unwrap();
+    let mut s = disc_scene(Material::VonMises(VonMises::new(e, 1e4, 0.0).unwrap()));
+    s.step().unwrap();
+    assert!(s.plan().newton);
+    assert_eq!(s.counters.calls(Stage::ContactDetection), 0);
+}
