@@ -100,6 +100,36 @@ fn main() -> mpmcd::Result<()> {
             }
             break;
         }
+        if s.step_count % 100 == 0 {
+            let h = s.walls[top].point.y - p.box_min[1];
+            let area = h * (p.box_max[0] - p.box_min[0]);
+            let vs = mpmcd::measure::particle_volume(&s);
+            let ov = mpmcd::measure::overlap_volume(&s);
+            let mut outside = 0.0;
+            let mut area_poly = 0.0;
+            let mut area_pts = 0.0;
+            for b in &s.bodies {
+                area_poly += b.surface_area();
+                area_pts += b.volume();
+                for (x, v) in b.points.position.iter().zip(&b.points.volume) {
+                    if let Some((d, _)) = mpmcd::body::signed_distance(&b.surface, x, f64::INFINITY)
+                    {
+                        if d > 0.0 {
+                            outside += v;
+                        }
+                    }
+                }
+            }
+            println!("SELF points outside own boundary {:.4} of volume; polygon area / point volume {:.4}", outside / area_pts, area_poly / area_pts);
+            println!(
+                "PHI step {} phi {:.4} overlap {:.4} (phi without overlap {:.4}) sigma {:.3e}",
+                s.step_count,
+                vs / area,
+                ov / area,
+                (vs - ov) / area,
+                s.walls[0].normal_force() / (p.box_max[0] - p.box_min[0])
+            );
+        }
         if s.step_count % 10 == 0 || vmin < 0.5 {
             println!("step {} contacts {} active {} nlgs {} res {:.1e} V/V0 [{:.3}, {:.3}] body {} vm_max {:.3e} rmax {:.3e}", s.step_count, r.contact.contacts, r.contact.active, r.contact.iterations, r.contact.residual, vmin, vmax, worst, smax, rmax);
         }

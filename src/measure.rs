@@ -167,6 +167,41 @@ pub fn mean_max_curvature(scene: &Scene) -> f64 {
     mean_k * mean_d
 }
 
+/// Volume of material points lying inside another body's boundary (m² per m): the overlap
+/// that node-based contact lets through. It is counted twice in Σ V_p, so it inflates
+/// the packing fraction by overlap / box area.
+pub fn overlap_volume(scene: &Scene) -> f64 {
+    use rayon::prelude::*;
+    let bodies = &scene.bodies;
+    let bounds: Vec<_> = bodies.iter().map(|b| b.bounds()).collect();
+    (0..bodies.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = &bodies[i];
+            let mut v = 0.0;
+            for (j, b) in bodies.iter().enumerate() {
+                let (lo, hi) = bounds[j];
+                let (alo, ahi) = bounds[i];
+                if j == i || alo.x > hi.x || alo.y > hi.y || ahi.x < lo.x || ahi.y < lo.y {
+                    continue;
+                }
+                for (x, vp) in a.points.position.iter().zip(&a.points.volume) {
+                    if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
+                        continue;
+                    }
+                    if let Some((d, _)) = crate::body::signed_distance(&b.surface, x, f64::INFINITY)
+                    {
+                        if d < 0.0 {
+                            v += vp;
+                        }
+                    }
+                }
+            }
+            v
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
