@@ -94,6 +94,13 @@ impl SolverSettings {
             Some((2.0, false)),
             "",
         )?;
+        check_range(
+            "contact_slop",
+            self.contact.slop_cells,
+            Some((0.0, true)),
+            None,
+            "cells",
+        )?;
         if self.points_per_cell == 0 || self.points_per_cell > 8 {
             return Err(Error::range(
                 "points_per_cell",

@@ -19,8 +19,28 @@ use crate::wall::WallPlane;
 /// Half-width of the band of nodes around a boundary that take part in contact (cells).
 const BAND_CELLS: f64 = 2.0;
 
-fn bias(gap: f64, un_start: f64, p: &StepParams) -> f64 {
-    gap / (p.dt * p.theta) + (1.0 - p.theta) / p.theta * un_start
+/// Signorini bias of a contact: the condition is u_n + bias ≥ 0 on the end-of-step normal
+/// velocity. With g* = g + h(1−θ)u_nⁿ, the gap at the end of the step if u_n were zero,
+/// and `slop` the tolerated overlap (m):
+/// - g* ≥ 0: bias = g*/(hθ): an open gap may close to exactly zero within the step;
+/// - −slop ≤ g* < 0: bias = 0: a closed contact may not approach further (Moreau's
+///   inelastic impact law), and a small overlap is not pushed out;
+/// - g* < −slop: bias = (g* + slop)/(hθ): a larger overlap is pushed back to −slop.
+///
+/// With slop = 0 (every overlap pushed out at once) resting contacts were unstable: with
+/// θ = ½ a closed contact with u_nⁿ < 0 rebounds at +|u_nⁿ|, and an overlap the contact
+/// nodes cannot remove (a boundary marker whose motion is interpolated partly from
+/// unconstrained nodes, e.g. at a body's corner) is kicked at |g|/(hθ) every step. A
+/// block at rest on a wall under gravity bounced off within ~100 steps; see
+/// tests/contact.rs, `block_rests_on_a_wall`.
+fn bias(gap: f64, un_start: f64, p: &StepParams, slop: f64) -> f64 {
+    let g_pred = gap + p.dt * (1.0 - p.theta) * un_start;
+    let g = if g_pred >= 0.0 {
+        g_pred
+    } else {
+        (g_pred + slop).min(0.0)
+    };
+    g / (p.dt * p.theta)
 }
 
 fn expanded_bounds(b: &Body, margin: f64) -> (Vec2, Vec2) {
@@ -39,6 +59,7 @@ pub fn wall_contacts(
 ) -> Vec<Contact> {
     let band = BAND_CELLS * cell;
     let gmax = settings.gap_cells * cell;
+    let slop = settings.slop_cells * cell;
     bodies
         .par_iter()
         .zip(solvers.par_iter())
@@ -78,7 +99,7 @@ pub fn wall_contacts(
                         normal: n,
                         gap,
                         friction: wall.friction,
-                        bias: bias(gap, un0, p),
+                        bias: bias(gap, un0, p, slop),
                         wall_velocity: wall.velocity,
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],
@@ -124,6 +145,7 @@ pub fn body_contacts(
 ) -> Vec<Contact> {
     let band = BAND_CELLS * cell;
     let gmax = settings.gap_cells * cell;
+    let slop = settings.slop_cells * cell;
     let pairs = candidate_pairs(solvers);
     pairs
         .par_iter()
@@ -175,7 +197,7 @@ pub fn body_contacts(
                         normal: n,
                         gap,
                         friction,
-                        bias: bias(gap, un0, p),
+                        bias: bias(gap, un0, p, slop),
                         wall_velocity: Vec2::zeros(),
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],

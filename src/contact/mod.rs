@@ -38,8 +38,10 @@ pub struct Contact {
     pub gap: f64,
     /// Coulomb coefficient.
     pub friction: f64,
-    /// Signorini bias: the condition is u_n + bias ≥ 0, with
-    /// bias = g/(hθ) + (1−θ)/θ·u_nⁿ, so that the gap at the end of the step is ≥ 0.
+    /// Signorini bias: the condition is u_n + bias ≥ 0, with bias = g*/(hθ) and
+    /// g* = g + h(1−θ)u_nⁿ, so that an open gap is ≥ 0 at the end of the step; a closed
+    /// contact (g* < 0) gets bias 0 (no further approach) until its overlap exceeds
+    /// `ContactSettings::slop_cells`, beyond which it is pushed back (see `detect::bias`).
     pub bias: f64,
     /// Velocity of partner `a` when it is a wall (m/s).
     pub wall_velocity: Vec2,
@@ -76,6 +78,15 @@ pub struct ContactSettings {
     pub relaxation: f64,
     /// Nodes whose gap exceeds this many cells are not candidates (-).
     pub gap_cells: f64,
+    /// Overlap of the boundaries that a contact tolerates without pushing the bodies
+    /// apart (cells). Larger values damp resting contacts better; the tolerated overlap
+    /// shows up as extra approach (about one slop per contact).
+    #[serde(default = "default_slop_cells")]
+    pub slop_cells: f64,
+}
+
+fn default_slop_cells() -> f64 {
+    1e-3
 }
 
 impl Default for ContactSettings {
@@ -85,6 +96,7 @@ impl Default for ContactSettings {
             max_iterations: 2000,
             relaxation: 1.0,
             gap_cells: 1.0,
+            slop_cells: default_slop_cells(),
         }
     }
 }

@@ -50,6 +50,7 @@ const SCENE_KEYS: &[&str] = &[
     "contact_tolerance",
     "contact_max_iterations",
     "contact_relaxation",
+    "contact_slop",
     "points_per_cell",
     "gravity",
     "friction",
@@ -162,6 +163,7 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
     s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
     s.contact.relaxation = f64_or(map, "contact_relaxation", d.contact.relaxation)?;
+    s.contact.slop_cells = f64_or(map, "contact_slop", d.contact.slop_cells)?;
     let gravity = vec2_or(map, "gravity", Vec2::zeros())?;
     let friction = f64_or(map, "friction", 0.0)?;
     Ok((cell, s, gravity, friction))
