@@ -18,8 +18,9 @@ pub struct WallQuery {
     pub travel: f64,
 }
 
-/// A velocity law for a wall (m/s). Implemented by closures of the script layer.
-pub trait WallMotion {
+/// A velocity law for a wall (m/s). `Send`, so that a scene can be moved into and
+/// stepped inside a rayon thread pool (`pool.install(|| scene.step())`).
+pub trait WallMotion: Send {
     fn velocity(&mut self, q: &WallQuery) -> Result<Vec2>;
 }
 
