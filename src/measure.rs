@@ -38,3 +38,28 @@ pub fn plastic_fraction(scene: &Scene) -> f64 {
         0.0
     }
 }
+
+/// Normal force of the body–body contacts of the last step, Σ r_n / h over contacts
+/// between two bodies (N/m; wall contacts excluded).
+pub fn body_contact_force(scene: &Scene) -> f64 {
+    scene
+        .contacts
+        .iter()
+        .filter(|c| matches!(c.a, crate::contact::Partner::Body { .. }))
+        .fold(0.0, |f, c| f + c.impulse[0])
+        / scene.settings.dt
+}
+
+/// Gap between the boundaries of two bodies (m): the smallest signed distance of a
+/// boundary marker of either body to the other body's boundary polyline; negative when
+/// the boundaries overlap.
+pub fn boundary_gap(a: &crate::body::Body, b: &crate::body::Body) -> f64 {
+    let one_way = |p: &crate::body::Body, q: &crate::body::Body| {
+        p.surface
+            .iter()
+            .filter_map(|x| crate::body::signed_distance(&q.surface, x, f64::INFINITY))
+            .map(|(d, _)| d)
+            .fold(f64::INFINITY, f64::min)
+    };
+    one_way(a, b).min(one_way(b, a))
+}

@@ -95,7 +95,8 @@ fn with_output<T>(
         return err("no output in --plan mode");
     }
     if b.output.is_none() {
-        let out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
+        let mut out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
+        out.write_contacts = b.write_contacts;
         b.output = Some(out);
     }
     let Some(scene) = b.scene.as_ref() else {
@@ -636,6 +637,39 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     });
     engine.register_get("plastic_fraction", |h: &mut SceneHandle| {
         with_scene(&h.0, crate::measure::plastic_fraction)
+    });
+    engine.register_get("momentum", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| to_array(s.momentum()))
+    });
+    engine.register_get("contact_force", |h: &mut SceneHandle| {
+        with_scene(&h.0, crate::measure::body_contact_force)
+    });
+    engine.register_get("active_contacts", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.last.contact.active as i64)
+    });
+    engine.register_fn(
+        "gap",
+        |h: &mut SceneHandle, i: i64, j: i64| -> RResult<f64> {
+            let n = with_scene(&h.0, |s| s.bodies.len())?;
+            for k in [i, j] {
+                if k < 0 || k as usize >= n {
+                    return err(format!("gap({i}, {j}): bodies are 0 to {}", n as i64 - 1));
+                }
+            }
+            with_scene(&h.0, |s| {
+                crate::measure::boundary_gap(&s.bodies[i as usize], &s.bodies[j as usize])
+            })
+        },
+    );
+    engine.register_set("write_contacts", |h: &mut SceneHandle, on: bool| {
+        let mut b = h.0.borrow_mut();
+        b.write_contacts = on;
+        if let Some(o) = b.output.as_mut() {
+            o.write_contacts = on;
+        }
+    });
+    engine.register_get("write_contacts", |h: &mut SceneHandle| {
+        h.0.borrow().write_contacts
     });
 
     // --- walls

@@ -141,6 +141,8 @@ pub(crate) struct Shared {
     pub failure: Option<ScriptError>,
     pub started: std::time::Instant,
     pub run_info: Option<RunInfo>,
+    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
+    pub write_contacts: bool,
 }
 
 pub(crate) type SharedRef = Rc<RefCell<Shared>>;
@@ -274,6 +276,7 @@ pub fn run(
         failure: None,
         started: std::time::Instant::now(),
         run_info: None,
+        write_contacts: false,
     }));
     let engine = build_engine(&shared, &limits);
     let ast = engine
