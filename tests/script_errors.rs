@@ -178,7 +178,7 @@ fn unknown_property_lists_the_properties() {
         2,
         &[
             "case.rhai:6:11: Scene has no property `tme` (did you mean `time`?)",
-            "its properties: body_count, cell,",
+            "its properties: active_contacts, body_count, cell,",
         ],
     );
     run_case("let f = top.forse;", &[]).expect(

@@ -19,23 +19,40 @@ use crate::wall::WallPlane;
 /// Half-width of the band of nodes around a boundary that take part in contact (cells).
 const BAND_CELLS: f64 = 2.0;
 
-/// Fraction of an overlap (negative gap) removed per step, and the most it may remove per
-/// step in cells. Closing an open gap exactly is the Signorini condition; an existing
-/// overlap, though, is an error of the discretisation, and pushing it out within one step
-/// would take a velocity of overlap/h (hundreds of m/s for a fraction of a cell in a
-/// microsecond) and shatter the bodies. It is pushed out gradually instead (as LMGC90's
-/// gap correction does), and the contact never pulls.
-const OVERLAP_RECOVERY: f64 = 0.2;
-const OVERLAP_RECOVERY_MAX_CELLS: f64 = 0.02;
-
-fn bias(gap: f64, un_start: f64, p: &StepParams, cell: f64) -> f64 {
-    let g = if gap >= 0.0 {
-        gap
+/// Signorini bias of a contact: the condition is u_n + bias ≥ 0 on the end-of-step normal
+/// velocity. With g* = g + h(1−θ)u_nⁿ, the gap at the end of the step if u_n were zero,
+/// and `slop` the tolerated overlap (m):
+/// - g* ≥ 0: bias = g*/(hθ): an open gap may close to exactly zero within the step;
+/// - −slop ≤ g* < 0: bias = 0: a closed contact may not approach further (Moreau's
+///   inelastic impact law), and a small overlap is not pushed out;
+/// - g* < −slop: a larger overlap is pushed back toward −slop, gradually: at most
+///   [`OVERLAP_RECOVERY`] of the excess and [`OVERLAP_RECOVERY_MAX_CELLS`] cells per step.
+///
+/// With slop = 0 (every overlap pushed out at once) resting contacts were unstable: with
+/// θ = ½ a closed contact with u_nⁿ < 0 rebounds at +|u_nⁿ|, and an overlap the contact
+/// nodes cannot remove (a boundary marker whose motion is interpolated partly from
+/// unconstrained nodes, e.g. at a body's corner) is kicked at |g|/(hθ) every step. A
+/// block at rest on a wall under gravity bounced off within ~100 steps; see
+/// tests/contact.rs, `block_rests_on_a_wall`. In dense packings overlaps of a sizeable
+/// fraction of a cell appear; pushing them out in one step takes hundreds of m/s and
+/// shattered bodies (non-SPD iteration matrices near Φ = 0.92).
+fn bias(gap: f64, un_start: f64, p: &StepParams, slop: f64, cell: f64) -> f64 {
+    let g_pred = gap + p.dt * (1.0 - p.theta) * un_start;
+    let g = if g_pred >= 0.0 {
+        g_pred
+    } else if g_pred >= -slop {
+        0.0
     } else {
-        -(OVERLAP_RECOVERY * -gap).min(OVERLAP_RECOVERY_MAX_CELLS * cell)
+        let excess = -(g_pred + slop);
+        -(OVERLAP_RECOVERY * excess).min(OVERLAP_RECOVERY_MAX_CELLS * cell)
     };
-    g / (p.dt * p.theta) + (1.0 - p.theta) / p.theta * un_start
+    g / (p.dt * p.theta)
 }
+
+/// Fraction of an overlap beyond the slop removed per step, and the most removed per step
+/// (cells).
+const OVERLAP_RECOVERY: f64 = 1.0;
+const OVERLAP_RECOVERY_MAX_CELLS: f64 = 0.02;
 
 /// Extra gap window for a node approaching at normal speed −u_n: what it can close in two
 /// steps, so a fast contact is never missed between two detections.
@@ -59,6 +76,7 @@ pub fn wall_contacts(
 ) -> Vec<Contact> {
     let band = BAND_CELLS * cell;
     let gmax = settings.gap_cells * cell;
+    let slop = settings.slop_cells * cell;
     bodies
         .par_iter()
         .zip(solvers.par_iter())
@@ -98,7 +116,7 @@ pub fn wall_contacts(
                         normal: n,
                         gap,
                         friction: wall.friction,
-                        bias: bias(gap, un0, p, cell),
+                        bias: bias(gap, un0, p, slop, cell),
                         wall_velocity: wall.velocity,
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],
@@ -144,6 +162,7 @@ pub fn body_contacts(
 ) -> Vec<Contact> {
     let band = BAND_CELLS * cell;
     let gmax = settings.gap_cells * cell;
+    let slop = settings.slop_cells * cell;
     let pairs = candidate_pairs(solvers);
     pairs
         .par_iter()
@@ -198,7 +217,7 @@ pub fn body_contacts(
                         normal: n,
                         gap,
                         friction,
-                        bias: bias(gap, un0, p, cell),
+                        bias: bias(gap, un0, p, slop, cell),
                         wall_velocity: Vec2::zeros(),
                         impulse: [0.0; 2],
                         u_free: [0.0; 2],

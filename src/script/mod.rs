@@ -146,6 +146,8 @@ pub(crate) struct Shared {
     pub run_info: Option<RunInfo>,
     /// `run_until` is stepping (a nested `run_until` is refused).
     pub running: bool,
+    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
+    pub write_contacts: bool,
 }
 
 impl Shared {
@@ -175,6 +177,7 @@ impl Shared {
             started: std::time::Instant::now(),
             run_info: None,
             running: false,
+            write_contacts: false,
         }
     }
 }
