@@ -442,7 +442,7 @@ fn scene_used_inside_its_own_run_is_an_error_not_a_panic() {
     )
     .expect(
         2,
-        &["case.rhai:6:3: a closure given to `.every(…)` uses the variable `.every(…)` is called on"],
+        &["case.rhai:6:3: a closure given to `.every(…)` uses the variable that `.every(…)` is called on"],
     );
     run_case(
         "top.velocity = |t| [0.0, -0.1 - top.travel];\ns.run_until(|st| st.step >= 2);",

@@ -324,11 +324,14 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             let mut due = Vec::new();
             for e in b.every.iter_mut() {
                 // Half a step of slack so that round-off in t does not skip an observation.
-                if t + 0.5 * dt >= e.next {
+                let now = t + 0.5 * dt;
+                if now >= e.next {
                     due.push(e.f.clone());
-                    while e.next <= t + 0.5 * dt {
-                        e.next += e.interval;
-                    }
+                    // The first multiple of the interval after `now` (computed, not
+                    // stepped to: an interval far below dt would loop for ever).
+                    let k = ((now - e.next) / e.interval).floor() + 1.0;
+                    let next = e.next + k * e.interval;
+                    e.next = if next > now { next } else { now + e.interval };
                 }
             }
             due

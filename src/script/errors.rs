@@ -293,8 +293,8 @@ fn message(e: &EvalAltResult, engine: Option<&Engine>, limits: &Limits) -> Strin
                     None => format!("`.{f}(…)`"),
                 };
                 format!(
-                    "a closure given to {call} uses the variable {call} is called on, which \
-                     the call holds: inside the closure use its argument instead (as in \
+                    "a closure given to {call} uses the variable that {call} is called on, \
+                     which the call holds: inside the closure use its argument instead (as in \
                      `s.every(dt, |st| st.record(…))`) or another variable that holds the same \
                      object (`let w = s.wall(1);`)"
                 )

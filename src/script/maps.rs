@@ -154,7 +154,8 @@ pub fn as_vec2(v: &Dynamic, name: &str) -> RResult<crate::math::Vec2> {
     }
     let (x, y) = (as_f64(&a[0], name)?, as_f64(&a[1], name)?);
     if !(x.is_finite() && y.is_finite()) {
-        return err(format!("`{name}` must be finite, got [{x}, {y}]"));
+        let f = crate::io::fmt_f64;
+        return err(format!("`{name}` must be finite, got [{}, {}]", f(x), f(y)));
     }
     Ok(crate::math::Vec2::new(x, y))
 }
