@@ -243,6 +243,16 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
         }
         None
     });
+    // `print` and `debug` must not panic when stdout or stderr is closed (`| head`).
+    engine.on_print(|s| {
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout(), "{s}");
+    });
+    let file = shared.borrow().opts.script.display().to_string();
+    engine.on_debug(move |s, _, pos| {
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr(), "{file}:{pos:?}: {s}");
+    });
     api::register(&mut engine, shared);
     engine
 }
