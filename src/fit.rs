@@ -1318,14 +1318,7 @@ impl FitReport {
 
     /// Writes the report as RON (temporary file, then rename).
     pub fn save_ron(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
-            .map_err(|e| Error::Format(format!("{}: {e}", path.display())))?;
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
-        std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+        crate::io::atomic::write_ron_atomic(path, self)
     }
 }
 

@@ -443,14 +443,7 @@ impl Packing {
 
     /// Writes the packing as RON to `path` (written to a temporary file, then renamed).
     pub fn save_ron(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
-            .map_err(|e| Error::Format(format!("{}: {e}", path.display())))?;
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
-        std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+        crate::io::atomic::write_ron_atomic(path, self)
     }
 
     /// Reads a packing written by [`Packing::save_ron`]; checks that it is usable (finite

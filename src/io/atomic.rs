@@ -150,6 +150,14 @@ pub fn prepare_output_dir(dir: impl AsRef<Path>, force: bool) -> Result<()> {
     clear_known_outputs(dir)
 }
 
+/// Writes `value` as pretty RON to `path`, atomically (see [`write_atomic`]).
+pub fn write_ron_atomic<T: serde::Serialize>(path: impl AsRef<Path>, value: &T) -> Result<()> {
+    let path = path.as_ref();
+    let text = ron::ser::to_string_pretty(value, ron::ser::PrettyConfig::default())
+        .map_err(|e| Error::Format(format!("{}: {e}", path.display())))?;
+    write_atomic(path, text.as_bytes())
+}
+
 /// Removes what a previous run wrote into `dir` (see [`prepare_output_dir`]).
 pub fn clear_known_outputs(dir: impl AsRef<Path>) -> Result<()> {
     let dir = dir.as_ref();
