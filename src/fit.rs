@@ -985,6 +985,100 @@ fn stress_errors(model: impl Fn(usize) -> f64, sigma: &[f64]) -> (f64, f64) {
     (abs, rel)
 }
 
+/// A compaction model whose constants a fit can set (Eq. 6 elastic, Eq. 10 plastic).
+trait FittedModel: Copy {
+    type Param: Copy;
+    fn stress_at(&self, phi: f64, z: f64) -> f64;
+    fn param_name(k: Self::Param) -> &'static str;
+    fn param_bounds(k: Self::Param) -> (f64, f64);
+    fn param_get(&self, k: Self::Param) -> f64;
+    fn param_set(&mut self, k: Self::Param, v: f64);
+}
+
+impl FittedModel for ElasticModel {
+    type Param = ElasticParam;
+    fn stress_at(&self, phi: f64, z: f64) -> f64 {
+        self.stress(phi, z)
+    }
+    fn param_name(k: ElasticParam) -> &'static str {
+        k.name()
+    }
+    fn param_bounds(k: ElasticParam) -> (f64, f64) {
+        k.bounds()
+    }
+    fn param_get(&self, k: ElasticParam) -> f64 {
+        k.get(self)
+    }
+    fn param_set(&mut self, k: ElasticParam, v: f64) {
+        k.set(self, v)
+    }
+}
+
+impl FittedModel for PlasticModel {
+    type Param = PlasticParam;
+    fn stress_at(&self, phi: f64, z: f64) -> f64 {
+        self.stress(phi, z)
+    }
+    fn param_name(k: PlasticParam) -> &'static str {
+        k.name()
+    }
+    fn param_bounds(k: PlasticParam) -> (f64, f64) {
+        k.bounds()
+    }
+    fn param_get(&self, k: PlasticParam) -> f64 {
+        k.get(self)
+    }
+    fn param_set(&mut self, k: PlasticParam, v: f64) {
+        k.set(self, v)
+    }
+}
+
+/// Least-squares fit of the `free` constants of a model to (Φᵢ, σᵢ, Zᵢ), from `initial`.
+fn fit_model<M: FittedModel>(
+    phi: &[f64],
+    sigma: &[f64],
+    z: &[f64],
+    initial: &M,
+    free: &[M::Param],
+    weighting: Weighting,
+) -> Result<ModelFit<M>> {
+    check_data(phi, sigma, z)?;
+    let scale = scale_of(sigma, weighting);
+    let params: Vec<Param> = free
+        .iter()
+        .map(|&k| {
+            let (lo, hi) = M::param_bounds(k);
+            Param::new(M::param_name(k), initial.param_get(k), lo, hi)
+        })
+        .collect();
+    let build = |p: &[f64]| {
+        let mut m = *initial;
+        for (&k, v) in free.iter().zip(p) {
+            m.param_set(k, *v);
+        }
+        m
+    };
+    let fit = levenberg_marquardt(
+        &params,
+        phi.len(),
+        |p, r| {
+            let m = build(p);
+            for i in 0..phi.len() {
+                r[i] = (m.stress_at(phi[i], z[i]) - sigma[i]) / scale[i];
+            }
+        },
+        &LmOptions::default(),
+    );
+    let model = build(&fit.values);
+    let (rms_stress, rms_relative) = stress_errors(|i| model.stress_at(phi[i], z[i]), sigma);
+    Ok(ModelFit {
+        model,
+        fit,
+        rms_stress,
+        rms_relative,
+    })
+}
+
 /// Fits the `free` constants of the elastic model (Eq. 6) to samples (Φᵢ, σᵢ, Zᵢ)
 /// beyond jamming (σ in Pa, compressive positive), starting from `initial`.
 pub fn fit_elastic(
@@ -995,41 +1089,7 @@ pub fn fit_elastic(
     free: &[ElasticParam],
     weighting: Weighting,
 ) -> Result<ModelFit<ElasticModel>> {
-    check_data(phi, sigma, z)?;
-    let scale = scale_of(sigma, weighting);
-    let params: Vec<Param> = free
-        .iter()
-        .map(|k| {
-            let (lo, hi) = k.bounds();
-            Param::new(k.name(), k.get(initial), lo, hi)
-        })
-        .collect();
-    let build = |p: &[f64]| {
-        let mut m = *initial;
-        for (k, v) in free.iter().zip(p) {
-            k.set(&mut m, *v);
-        }
-        m
-    };
-    let fit = levenberg_marquardt(
-        &params,
-        phi.len(),
-        |p, r| {
-            let m = build(p);
-            for i in 0..phi.len() {
-                r[i] = (m.stress(phi[i], z[i]) - sigma[i]) / scale[i];
-            }
-        },
-        &LmOptions::default(),
-    );
-    let model = build(&fit.values);
-    let (rms_stress, rms_relative) = stress_errors(|i| model.stress(phi[i], z[i]), sigma);
-    Ok(ModelFit {
-        model,
-        fit,
-        rms_stress,
-        rms_relative,
-    })
+    fit_model(phi, sigma, z, initial, free, weighting)
 }
 
 /// Fits the `free` constants of the plastic model (Eq. 10) with its elastic part fixed
@@ -1042,41 +1102,7 @@ pub fn fit_plastic(
     free: &[PlasticParam],
     weighting: Weighting,
 ) -> Result<ModelFit<PlasticModel>> {
-    check_data(phi, sigma, z)?;
-    let scale = scale_of(sigma, weighting);
-    let params: Vec<Param> = free
-        .iter()
-        .map(|k| {
-            let (lo, hi) = k.bounds();
-            Param::new(k.name(), k.get(initial), lo, hi)
-        })
-        .collect();
-    let build = |p: &[f64]| {
-        let mut m = *initial;
-        for (k, v) in free.iter().zip(p) {
-            k.set(&mut m, *v);
-        }
-        m
-    };
-    let fit = levenberg_marquardt(
-        &params,
-        phi.len(),
-        |p, r| {
-            let m = build(p);
-            for i in 0..phi.len() {
-                r[i] = (m.stress(phi[i], z[i]) - sigma[i]) / scale[i];
-            }
-        },
-        &LmOptions::default(),
-    );
-    let model = build(&fit.values);
-    let (rms_stress, rms_relative) = stress_errors(|i| model.stress(phi[i], z[i]), sigma);
-    Ok(ModelFit {
-        model,
-        fit,
-        rms_stress,
-        rms_relative,
-    })
+    fit_model(phi, sigma, z, initial, free, weighting)
 }
 
 /// Power law Z − Zc = A (Φ − Φc)^b fitted by linear regression of ln(Z − Zc) on
