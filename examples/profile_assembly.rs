@@ -93,7 +93,7 @@ fn main() -> mpmcd::Result<()> {
                 ct.b == worst
                     || matches!(ct.a, mpmcd::contact::Partner::Body{body, ..} if body == worst)
             }) {
-                let x = s.grid.node_position(ct.node);
+                let x = ct.point;
                 if (x - b.points.position[qi]).norm() < 2.5 * h && ct.impulse[0] > 0.0 {
                     println!("  node ({:+.2},{:+.2})h from pt, a {:?} b {} n ({:+.2},{:+.2}) gap {:+.3}h r {:.2e}", (x.x-b.points.position[qi].x)/h, (x.y-b.points.position[qi].y)/h, ct.a, ct.b, ct.normal.x, ct.normal.y, ct.gap/h, ct.impulse[0]);
                 }

@@ -226,9 +226,27 @@ pub fn polygon_area(p: &[Vec2]) -> f64 {
 /// normal of the nearest boundary piece. Returns `None` when every segment is farther than
 /// `max_dist` (m) from `x` (cheap rejection for contact detection).
 pub fn signed_distance(poly: &[Vec2], x: &Vec2, max_dist: f64) -> Option<(f64, Vec2)> {
+    nearest_on_polyline(poly, x, max_dist).map(|n| (n.distance, n.normal))
+}
+
+/// The point of a closed CCW polyline nearest to a query point.
+#[derive(Clone, Copy, Debug)]
+pub struct Nearest {
+    /// Signed distance (m), negative when the query point is inside.
+    pub distance: f64,
+    /// Outward unit normal of the nearest segment (averaged at a shared vertex).
+    pub normal: Vec2,
+    /// The nearest point on the polyline (m).
+    pub point: Vec2,
+}
+
+/// Nearest point of a closed CCW polyline to `x`, with the signed distance and the outward
+/// normal; `None` when every segment is farther than `max_dist` (m).
+pub fn nearest_on_polyline(poly: &[Vec2], x: &Vec2, max_dist: f64) -> Option<Nearest> {
     let n = poly.len();
     let mut best = f64::INFINITY;
     let mut best_normal = Vec2::zeros();
+    let mut best_point = *x;
     let mut inside = false;
     for k in 0..n {
         let a = poly[k];
@@ -246,12 +264,14 @@ pub fn signed_distance(poly: &[Vec2], x: &Vec2, max_dist: f64) -> Option<(f64, V
             continue;
         }
         let t = ((x - a).dot(&ab) / len2).clamp(0.0, 1.0);
-        let d = (x - (a + t * ab)).norm();
+        let q = a + t * ab;
+        let d = (x - q).norm();
         // Outward normal of a CCW segment: ab rotated by −90°.
         let nrm = Vec2::new(ab.y, -ab.x) / len2.sqrt();
         if d < best - 1e-15 {
             best = d;
             best_normal = nrm;
+            best_point = q;
         } else if (d - best).abs() <= 1e-15 {
             // Nearest point is a shared vertex: average the two normals.
             best_normal += nrm;
@@ -266,7 +286,11 @@ pub fn signed_distance(poly: &[Vec2], x: &Vec2, max_dist: f64) -> Option<(f64, V
     } else {
         best_normal
     };
-    Some((if inside { -best } else { best }, normal))
+    Some(Nearest {
+        distance: if inside { -best } else { best },
+        normal,
+        point: best_point,
+    })
 }
 
 #[cfg(test)]

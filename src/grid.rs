@@ -1,6 +1,6 @@
 //! The common background grid: one spacing and one origin for all bodies, so a node with
-//! the same integer coordinates is the same point in space for every body (multi-mesh
-//! contact happens at such shared nodes).
+//! the same integer coordinates is the same point in space for every body (a contact
+//! impulse between two bodies acts on the nodes both share near the contact point).
 
 use crate::math::Vec2;
 

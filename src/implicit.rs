@@ -48,6 +48,76 @@ pub struct StepParams {
 
 const NO_SLOT: u32 = u32::MAX;
 
+/// Nodes lighter than this fraction of a body's heaviest node count less in the
+/// interpolation of its boundary markers and contacts: a node's spline weight is scaled by
+/// min(1, m_I / (fraction · max m)) (-).
+///
+/// Why: the outermost nodes of a body carry ~10⁻³ of a full node's mass, and a contact
+/// impulse spread onto them gave them tens of m/s in one step (M̂ is nearly empty there),
+/// which kicked the outer material points and threw boundary markers interpolated from
+/// them hundreds of cells away (a 100-disc compaction at 6 cells per diameter, step 179).
+/// The scaling is continuous in the nodal mass: a hard cut-off made the weights jump when
+/// a node crossed it, and a disc pressed on a wall chattered (wall forces off by 26%).
+/// Nodes above 1% are those within about 1.5 cells of the outer points; the markers, a
+/// quarter cell outside those points, lose under 0.5% of their spline weight.
+pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
+
+/// Interpolation weights of a boundary point on one body's nodes: the cubic B-spline
+/// weights of the point's 4×4 stencil on the nodes where the body has mass, scaled down on
+/// light nodes (see [`BOUNDARY_NODE_MASS_FRACTION`]), divided by their sum.
+/// The boundary markers move with these weights and contact impulses act through them.
+#[derive(Clone, Copy, Debug)]
+pub struct NodeWeights {
+    pub len: u8,
+    pub slots: [u32; 16],
+    pub weights: [f64; 16],
+}
+
+impl NodeWeights {
+    /// Weights of the point `x` (m) on `solver`'s nodes; `None` when its stencil nodes
+    /// that carry mass hold under 1% of its spline weight.
+    pub fn at(solver: &BodySolver, x: &Vec2, cell: f64) -> Option<NodeWeights> {
+        let st = Stencil::at(x, cell);
+        let mut out = NodeWeights {
+            len: 0,
+            slots: [0; 16],
+            weights: [0.0; 16],
+        };
+        let mut sum = 0.0;
+        for k in 0..16 {
+            if st.w[k] > 0.0 {
+                if let Some(s) = solver.slot(st.node(k)) {
+                    let w = st.w[k] * (solver.mass[s] / solver.boundary_mass_floor).min(1.0);
+                    out.slots[out.len as usize] = s as u32;
+                    out.weights[out.len as usize] = w;
+                    out.len += 1;
+                    sum += w;
+                }
+            }
+        }
+        // A point whose active nodes carry under 1% of the spline weight is not moved by
+        // its body's grid in a meaningful way (renormalising would amplify noise 100×).
+        if sum < 1e-2 {
+            return None;
+        }
+        for w in &mut out.weights[..out.len as usize] {
+            *w /= sum;
+        }
+        Some(out)
+    }
+
+    /// (slot, weight) pairs.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        (0..self.len as usize).map(|k| (self.slots[k] as usize, self.weights[k]))
+    }
+
+    /// Interpolated value Σ w_k v[slot_k].
+    pub fn interpolate(&self, v: &[Vec2]) -> Vec2 {
+        self.iter()
+            .fold(Vec2::zeros(), |acc, (s, w)| acc + w * v[s])
+    }
+}
+
 /// Workspace of one body for one time step.
 #[derive(Default)]
 pub struct BodySolver {
@@ -61,6 +131,9 @@ pub struct BodySolver {
     pub mass: Vec<f64>,
     /// Nodal velocity at the start of the step vⁿ (m/s).
     pub v_n: Vec<Vec2>,
+    /// Nodal mass below which boundary markers and contacts weigh a node less (kg/m),
+    /// see [`BOUNDARY_NODE_MASS_FRACTION`].
+    pub boundary_mass_floor: f64,
     /// Internal force at the start of the step (N/m).
     f_n: Vec<Vec2>,
     /// External (body) force (N/m).
@@ -146,6 +219,8 @@ impl BodySolver {
                 self.v_n.push(mom[l] / mass[l]);
             }
         }
+        self.boundary_mass_floor =
+            BOUNDARY_NODE_MASS_FRACTION * self.mass.iter().cloned().fold(0.0, f64::max);
         self.slots.clear();
         for st in &self.stencils {
             let mut s = [NO_SLOT; 16];
@@ -475,22 +550,12 @@ impl BodySolver {
             pts.volume[q] *= (Mat2::identity() + self.grad_du[q]).determinant();
             pts.state[q] = self.trial[q];
         }
-        // Boundary markers move with the grid displacement, weights renormalised over the
-        // body's active nodes (a marker sits where the outer nodes may carry no mass).
+        // Boundary markers move with the grid displacement interpolated with the weights
+        // the contacts use (renormalised over the nodes that carry mass), so a contact
+        // closes exactly the gap its marker closes.
         for x in body.surface.iter_mut() {
-            let st = Stencil::at(x, cell);
-            let mut dx = Vec2::zeros();
-            let mut wsum = 0.0;
-            for k in 0..16 {
-                if st.w[k] > 0.0 {
-                    if let Some(s) = self.slot(st.node(k)) {
-                        dx += st.w[k] * du[s];
-                        wsum += st.w[k];
-                    }
-                }
-            }
-            if wsum > 0.0 {
-                *x += dx / wsum;
+            if let Some(w) = NodeWeights::at(self, x, cell) {
+                *x += w.interpolate(&du);
             }
         }
     }

@@ -56,8 +56,9 @@ pub struct Coordination {
     pub rattlers: usize,
 }
 
-/// Coordination from the last step's contacts: two bodies are in contact when any of
-/// their shared nodes carries a normal impulse.
+/// Coordination from the last step's contacts: two bodies are in contact when any
+/// contact between them (a boundary marker of one on the other's boundary) carries a
+/// normal impulse.
 pub fn coordination(scene: &Scene) -> Coordination {
     use crate::contact::Partner;
     let n = scene.bodies.len();
@@ -168,7 +169,8 @@ pub fn mean_max_curvature(scene: &Scene) -> f64 {
 }
 
 /// Volume of material points lying inside another body's boundary (m² per m): the overlap
-/// that node-based contact lets through. It is counted twice in Σ V_p, so it inflates
+/// that contact lets through (boundary pieces between contact markers, and points that
+/// stray outside their own body's boundary). It is counted twice in Σ V_p, so it inflates
 /// the packing fraction by overlap / box area.
 pub fn overlap_volume(scene: &Scene) -> f64 {
     use rayon::prelude::*;

@@ -216,7 +216,7 @@ pub fn contact_frame(scene: &Scene) -> ContactFrame {
     };
     let h = scene.settings.dt;
     for c in scene.contacts.iter().filter(|c| c.impulse[0] > 0.0) {
-        let x = scene.grid.node_position(c.node);
+        let x = c.point;
         f.position.push([x.x, x.y]);
         f.normal.push([c.normal.x, c.normal.y]);
         f.normal_force.push(c.impulse[0] / h);

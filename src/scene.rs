@@ -275,7 +275,7 @@ pub struct Scene {
     /// linear step. For convergence studies and tests.
     pub newton_history: Vec<f64>,
     pub(crate) solvers: Vec<BodySolver>,
-    pub(crate) warm: HashMap<(i64, usize, [i64; 2]), [f64; 2]>,
+    pub(crate) warm: HashMap<(i64, usize, usize), [f64; 2]>,
 }
 
 impl Scene {

@@ -211,7 +211,7 @@ fn frictionless_body_contacts_carry_no_tangential_impulse() {
             active += 1;
             // Frictionless contact is a scalar projection on the normal: the tangential
             // impulse is exactly zero, not merely small.
-            assert_eq!(c.impulse[1], 0.0, "tangential impulse at node {:?}", c.node);
+            assert_eq!(c.impulse[1], 0.0, "tangential impulse at {:?}", c.point);
         }
     }
     assert!(active > 0, "the discs touched");
@@ -369,30 +369,40 @@ fn block_rests_on_a_wall() {
         let g = g_factor * G;
         s.gravity = Vec2::new(0.0, -g);
         let mass = s.bodies[0].mass();
-        let (mut vmax, mut fsum, mut n) = (0.0f64, 0.0, 0);
+        // Largest |v| of the block in windows of 50 steps (5 ms).
+        let (mut fsum, mut n) = (0.0, 0);
+        let mut vwin = [0.0f64; 6];
         for k in 0..300 {
             s.step().unwrap();
+            vwin[k / 50] = vwin[k / 50].max((s.bodies[0].momentum() / mass).norm());
             if k >= 150 {
-                vmax = vmax.max((s.bodies[0].momentum() / mass).norm());
                 fsum += s.walls[0].normal_force();
                 n += 1;
             }
         }
         let f = fsum / n as f64 / (mass * g);
-        eprintln!("block at rest, {g_factor} g: max |v| {vmax:.2e} m/s, mean F/W {f:.6}");
+        eprintln!("block at rest, {g_factor} g: max |v| per 5 ms {vwin:?} m/s, mean F/W {f:.6}");
         // Gravity switched on suddenly makes the block ring in its fundamental vertical
         // mode (fixed–free, period T = 4h/c_p) with velocity amplitude δ·2π/T, δ =
         // ρ g h²/(2M) its static compression (M the plane-strain modulus): 3e-3 m/s at
-        // 1 g. PIC damps it; after 15 ms it must be below 10% of that. The unstable law
-        // reached 1e-2 m/s and lifted the block off the wall.
+        // 1 g. PIC damps it: from 15 ms on, its envelope must shrink from each 5 ms window
+        // to the next, and in the last window (25–30 ms) be below 10% of that scale. The
+        // unstable law grew to 1e-2 m/s and lifted the block off the wall.
         let h = 0.02;
         let modulus = YOUNG * (1.0 - POISSON) / ((1.0 + POISSON) * (1.0 - 2.0 * POISSON));
         let c_p = (modulus / DENSITY).sqrt();
         let v_ring =
             DENSITY * g * h * h / (2.0 * modulus) * 2.0 * std::f64::consts::PI / (4.0 * h / c_p);
+        for w in 3..6 {
+            assert!(
+                vwin[w] < vwin[w - 1],
+                "{g_factor} g: the ringing grows: {vwin:?} m/s"
+            );
+        }
         assert!(
-            vmax < 0.1 * v_ring,
-            "{g_factor} g: |v| = {vmax} m/s, ringing scale {v_ring} m/s"
+            vwin[5] < 0.1 * v_ring,
+            "{g_factor} g: |v| = {} m/s at 25–30 ms, ringing scale {v_ring} m/s",
+            vwin[5]
         );
         // At rest the wall carries the weight; 0.5% as for the disc column.
         assert!((f - 1.0).abs() < 5e-3, "{g_factor} g: F/W = {f}");
@@ -407,10 +417,11 @@ fn disc_column_bottom_wall_carries_the_weight() {
     // Five discs D = 20 mm (8 cells across) stacked on a bottom wall, between two
     // frictionless side walls that touch them (a free column of frictionless discs
     // topples). Gravity is switched on at t = 0 with the discs just touching.
-    // contact_slop = 0.01 cell: the disc–disc overlaps that the contact nodes cannot
-    // remove are ~0.005 cell here; with the default slop (0.001) they are pushed out
-    // every step and the column is pumped up instead of settling (KE 0.3 → 0.5 J/m from
-    // 0.1 to 0.2 s, F/W = 0.69 on average).
+    // contact_slop = 0.01 cell: with node-based contact (before contacts moved to the
+    // boundary markers) the disc–disc overlaps the contact nodes could not remove were
+    // ~0.005 cell here; with the default slop (0.001) they were pushed out every step and
+    // the column was pumped up instead of settling (KE 0.3 → 0.5 J/m from 0.1 to 0.2 s,
+    // F/W = 0.69 on average).
     let (d, cells) = (0.02, 8.0);
     let cell = d / cells;
     let mut settings = SolverSettings {
@@ -463,12 +474,18 @@ fn disc_column_bottom_wall_carries_the_weight() {
         f / weight,
         nlgs as f64 / steps as f64
     );
-    // Settling: the column rings on its contact compliance (period ~0.04 s) after the
-    // sudden start; PIC damps it, so its kinetic energy must fall by 10× or more from
-    // 0.1 s to 0.2 s.
+    // Settling: the column rings on its contact compliance (period T ≈ 0.04 s) after
+    // the sudden start; PIC damps it, so its kinetic energy must fall from 0.1 s to 0.2 s,
+    // and at 0.2 s the ringing must move the discs by less than 0.01 cell: velocity
+    // amplitude below 0.01·cell·2π/T, KE below ½ M that². (With node-based contact and
+    // the default slop the column was pumped up, KE 0.3 → 0.5 J/m; marker-based contact
+    // keeps it near 1e-5 J/m.)
+    let mass: f64 = s.bodies.iter().map(|b| b.mass()).sum();
+    let v_rest = 0.01 * cell * 2.0 * std::f64::consts::PI / 0.04;
+    let ke_rest = 0.5 * mass * v_rest * v_rest;
     assert!(
-        ke_end < 0.1 * ke_mid,
-        "the column does not settle: KE {ke_mid:e} → {ke_end:e} J/m"
+        ke_end < ke_mid && ke_end < ke_rest,
+        "the column does not settle: KE {ke_mid:e} → {ke_end:e} J/m (at rest below {ke_rest:e})"
     );
     // The mean wall force over 0.1–0.2 s (2.5 ringing periods) is the weight plus the
     // change of the column's momentum over the window divided by its length, so it
@@ -604,14 +621,21 @@ fn contacts_pvd_holds_the_contact_points() {
         let bodies = data.point_array("bodies").unwrap();
         let normal = data.point_array("normal").unwrap();
         for i in 0..n {
-            // Only contacts that carry a force are written, between the two discs.
+            // Only contacts that carry a force are written, between the two discs (markers
+            // of either disc on the other's boundary).
             assert!(fnorm.tuple(i)[0] > 0.0);
-            assert_eq!(bodies.tuple(i), &[0.0, 1.0]);
-            // Head-on along x: the normal from disc 0 to disc 1 points along +x.
-            assert!(normal.tuple(i)[0] > 0.9, "normal {:?}", normal.tuple(i));
-            // Contact points are grid nodes in the band of ±2 cells around the boundaries
-            // (detect.rs), here around the plane x = 0 where the discs meet; the contact
-            // patch is a few cells wide (|y| < 4 cells).
+            let pair = bodies.tuple(i);
+            assert!(pair == [0.0, 1.0] || pair == [1.0, 0.0], "bodies {pair:?}");
+            // Head-on along x: the normal from partner a to body b points along ±x.
+            let sign = if pair[0] == 0.0 { 1.0 } else { -1.0 };
+            assert!(
+                sign * normal.tuple(i)[0] > 0.9,
+                "normal {:?}",
+                normal.tuple(i)
+            );
+            // Contact points are boundary markers within the gap window (0.1 cell plus
+            // two steps of approach) of the other disc, here around the plane x = 0 where
+            // the discs meet; the contact patch is a few cells wide (|y| < 4 cells).
             let (cell, p) = (0.06 / 12.0, data.points[i]);
             assert!(
                 p[0].abs() <= 2.0 * cell + 1e-9 && p[1].abs() < 4.0 * cell,

@@ -622,7 +622,10 @@ fn wall_impulses_balance_the_momentum_change() {
         let mut worst: f64 = 0.0;
         let mut max_imp: f64 = 0.0;
         let mut loaded_steps = 0;
-        for _ in 0..300 {
+        // 400 steps: the walls touch the disc's contact markers (one per cell of boundary)
+        // after closing the ~0.02-cell sagitta between them, so the bottom wall carries
+        // load from about step 130 on.
+        for _ in 0..400 {
             let p0 = s.bodies[0].momentum();
             s.step().unwrap();
             let dp = s.bodies[0].momentum() - p0;

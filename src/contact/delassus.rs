@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use super::{Contact, Partner};
+use super::{Contact, NodeWeights, Partner};
 use crate::implicit::BodySolver;
 use crate::math::Vec2;
 
@@ -17,14 +17,21 @@ pub struct Entry {
     pub block: usize,
     /// +1 for the contact's body `b`, −1 for partner body `a`.
     pub sign: f64,
-    pub slot: usize,
+}
+
+impl Entry {
+    /// The contact's interpolation weights on this entry's body.
+    #[inline]
+    pub fn weights<'c>(&self, c: &'c Contact) -> &'c NodeWeights {
+        side(c, self.sign)
+    }
 }
 
 /// The operator of one body.
 #[derive(Default)]
 pub struct BodyDelassus {
-    /// Contacts of this body, in block order: (contact index, sign, slot).
-    pub blocks: Vec<(usize, f64, usize)>,
+    /// Contacts of this body, in block order: (contact index, sign).
+    pub blocks: Vec<(usize, f64)>,
     /// Local dimensions per contact: 1 (frictionless, normal only) or 2.
     pub dims: usize,
     /// M̂⁻¹H_b, ndof × ncols, column-major.
@@ -49,6 +56,16 @@ pub fn direction(c: &Contact, d: usize) -> Vec2 {
     }
 }
 
+/// The weights of contact `c` on the body that enters with `sign` (+1: `b`, −1: `a`).
+#[inline]
+fn side(c: &Contact, sign: f64) -> &NodeWeights {
+    if sign > 0.0 {
+        &c.weights_b
+    } else {
+        &c.weights_a
+    }
+}
+
 /// Builds every body's operator and, for every contact, its entries.
 pub fn build(
     contacts: &[Contact],
@@ -64,19 +81,14 @@ pub fn build(
     let mut entries = Vec::with_capacity(contacts.len());
     for (ci, c) in contacts.iter().enumerate() {
         let mut e = Vec::with_capacity(2);
-        let mut add = |body: usize, sign: f64, slot: usize| {
+        let mut add = |body: usize, sign: f64| {
             let block = ops[body].blocks.len();
-            ops[body].blocks.push((ci, sign, slot));
-            e.push(Entry {
-                body,
-                block,
-                sign,
-                slot,
-            });
+            ops[body].blocks.push((ci, sign));
+            e.push(Entry { body, block, sign });
         };
-        add(c.b, 1.0, c.slot_b);
-        if let Partner::Body { body, slot } = c.a {
-            add(body, -1.0, slot);
+        add(c.b, 1.0);
+        if let Partner::Body { body } = c.a {
+            add(body, -1.0);
         }
         entries.push(e);
     }
@@ -90,23 +102,35 @@ pub fn build(
             let ndof = solver.ndof();
             let d = op.dims;
             let mut y = vec![0.0; ndof * ncols];
-            for (k, &(ci, sign, slot)) in op.blocks.iter().enumerate() {
+            // Column of H_b: the contact direction spread over the point's nodes with its
+            // interpolation weights (the transpose of u = Σ w_I v_I).
+            for (k, &(ci, sign)) in op.blocks.iter().enumerate() {
+                let c = &contacts[ci];
+                let wts = side(c, sign);
                 for dd in 0..d {
-                    let dir = sign * direction(&contacts[ci], dd);
+                    let dir = sign * direction(c, dd);
                     let col = (k * d + dd) * ndof;
-                    y[col + 2 * slot] = dir.x;
-                    y[col + 2 * slot + 1] = dir.y;
+                    for (slot, w) in wts.iter() {
+                        y[col + 2 * slot] += w * dir.x;
+                        y[col + 2 * slot + 1] += w * dir.y;
+                    }
                 }
             }
             solver.solve_in_place(&mut y, ncols);
             let mut w = vec![0.0; ncols * ncols];
             for col in 0..ncols {
                 let yc = &y[col * ndof..(col + 1) * ndof];
-                for (k, &(ci, sign, slot)) in op.blocks.iter().enumerate() {
+                for (k, &(ci, sign)) in op.blocks.iter().enumerate() {
+                    let c = &contacts[ci];
+                    let wts = side(c, sign);
                     for dd in 0..d {
-                        let dir = sign * direction(&contacts[ci], dd);
-                        w[col * ncols + k * d + dd] =
-                            dir.x * yc[2 * slot] + dir.y * yc[2 * slot + 1];
+                        let dir = sign * direction(c, dd);
+                        w[col * ncols + k * d + dd] = wts
+                            .iter()
+                            .map(|(slot, wt)| {
+                                wt * (dir.x * yc[2 * slot] + dir.y * yc[2 * slot + 1])
+                            })
+                            .sum();
                     }
                 }
             }
@@ -129,7 +153,7 @@ pub fn free_velocities(
             let dir = direction(c, d);
             let mut s = 0.0;
             for en in e {
-                s += en.sign * dir.dot(&v_free[en.body][en.slot]);
+                s += en.sign * dir.dot(&en.weights(c).interpolate(&v_free[en.body]));
             }
             if let Partner::Wall { .. } = c.a {
                 s -= dir.dot(&c.wall_velocity);
@@ -143,7 +167,7 @@ pub fn free_velocities(
 /// v_b ← v_b + Y_b R_b with the contacts' impulses.
 pub fn apply_impulses(op: &BodyDelassus, contacts: &[Contact], ndof: usize, v: &mut [Vec2]) {
     let d = op.dims;
-    for (k, &(ci, _, _)) in op.blocks.iter().enumerate() {
+    for (k, &(ci, _)) in op.blocks.iter().enumerate() {
         for dd in 0..d {
             let r = contacts[ci].impulse[dd];
             if r == 0.0 {
@@ -161,9 +185,12 @@ pub fn apply_impulses(op: &BodyDelassus, contacts: &[Contact], ndof: usize, v: &
 /// Nodal impulses H_b r of one body (N·s/m per node), for the Newton residual.
 pub fn nodal_impulses(op: &BodyDelassus, contacts: &[Contact], nnodes: usize) -> Vec<Vec2> {
     let mut out = vec![Vec2::zeros(); nnodes];
-    for &(ci, sign, slot) in &op.blocks {
+    for &(ci, sign) in &op.blocks {
         let c = &contacts[ci];
-        out[slot] += sign * (c.impulse[0] * c.normal + c.impulse[1] * c.tangent());
+        let r = sign * (c.impulse[0] * c.normal + c.impulse[1] * c.tangent());
+        for (slot, w) in side(c, sign).iter() {
+            out[slot] += w * r;
+        }
     }
     out
 }

@@ -1,23 +1,24 @@
-//! Contact detection: candidate nodes and boundary-based gaps (DESIGN step 3).
+//! Contact detection: boundary markers near a partner's boundary (DESIGN step 3).
 //!
-//! A node x_I is a candidate when it lies in the band of ±2 cells around a body's boundary
-//! (the nodes whose splines carry the boundary's motion). Its gap is the sum of the signed
-//! distances from the node to the two boundaries, g = φ_A(x_I) + φ_B(x_I) (for a wall,
-//! φ_wall is the signed distance to the wall plane): for a node between the two surfaces
-//! this is their distance along the normal, for a node inside one body it is the same
-//! distance measured from the other side. Contact therefore starts when the boundaries
-//! touch, not when the spline supports (two cells wider on each side) first overlap.
+//! Every boundary marker of a body is a candidate: against a wall its gap is its signed
+//! distance to the wall plane; against another body it is its signed distance to that
+//! body's boundary polyline, with the partner's outward normal at the nearest point. Both
+//! bodies of a pair contribute their markers. Contact therefore starts when the boundaries
+//! touch, and the marker moves in the step exactly as the contact law assumes (it is
+//! advected with the same weights that give its velocity, see `NodeWeights`).
 
 use rayon::prelude::*;
 
-use super::{Contact, ContactSettings, Partner};
-use crate::body::{signed_distance, Body};
+use super::{Contact, ContactSettings, NodeWeights, Partner};
+use crate::body::{nearest_on_polyline, Body};
 use crate::implicit::{BodySolver, StepParams};
 use crate::math::Vec2;
 use crate::wall::WallPlane;
 
-/// Half-width of the band of nodes around a boundary that take part in contact (cells).
-const BAND_CELLS: f64 = 2.0;
+/// Deepest overlap still detected (cells): beyond it a marker is taken to be on the far
+/// side of a thin partner rather than inside it. Overlaps stay two orders of magnitude
+/// below this (the bias law pushes them out), so it only bounds the search.
+const MAX_OVERLAP_CELLS: f64 = 0.5;
 
 /// Signorini bias of a contact: the condition is u_n + bias ≥ 0 on the end-of-step normal
 /// velocity. With g* = g + h(1−θ)u_nⁿ, the gap at the end of the step if u_n were zero,
@@ -54,18 +55,18 @@ fn bias(gap: f64, un_start: f64, p: &StepParams, slop: f64, cell: f64) -> f64 {
 const OVERLAP_RECOVERY: f64 = 1.0;
 const OVERLAP_RECOVERY_MAX_CELLS: f64 = 0.02;
 
-/// Extra gap window for a node approaching at normal speed −u_n: what it can close in two
-/// steps, so a fast contact is never missed between two detections.
+/// Extra gap window for a marker approaching at normal speed −u_n: what it can close in
+/// two steps, so a fast contact is never missed between two detections.
 fn window(un0: f64, p: &StepParams) -> f64 {
     2.0 * p.dt * (-un0).max(0.0)
 }
 
-fn expanded_bounds(b: &Body, margin: f64) -> (Vec2, Vec2) {
-    let (lo, hi) = b.bounds();
-    (lo.add_scalar(-margin), hi.add_scalar(margin))
+/// Fastest nodal speed of a body at the start of the step (m/s).
+fn max_speed(solver: &BodySolver) -> f64 {
+    solver.v_n.iter().map(|v| v.norm()).fold(0.0, f64::max)
 }
 
-/// Candidate contacts between each body and each wall.
+/// Candidate contacts between each body's markers and each wall.
 pub fn wall_contacts(
     bodies: &[Body],
     solvers: &[BodySolver],
@@ -74,7 +75,6 @@ pub fn wall_contacts(
     p: &StepParams,
     settings: &ContactSettings,
 ) -> Vec<Contact> {
-    let band = BAND_CELLS * cell;
     let gmax = settings.gap_cells * cell;
     let slop = settings.slop_cells * cell;
     bodies
@@ -82,37 +82,30 @@ pub fn wall_contacts(
         .zip(solvers.par_iter())
         .map(|(body, solver)| {
             let mut out = Vec::new();
-            let (lo, hi) = expanded_bounds(body, 0.0);
+            let reach = gmax + 2.0 * p.dt * max_speed(solver);
             for wall in walls {
-                // Skip walls farther than the band plus the gap window from the whole body.
-                let corners = [lo, hi, Vec2::new(lo.x, hi.y), Vec2::new(hi.x, lo.y)];
-                let dmin = corners
-                    .iter()
-                    .map(|c| wall.distance(c))
-                    .fold(f64::INFINITY, f64::min);
-                if dmin > band + gmax {
-                    continue;
-                }
-                for (slot, node) in solver.nodes.iter().enumerate() {
-                    let x = Vec2::new(node[0] as f64 * cell, node[1] as f64 * cell);
-                    let dw = wall.distance(&x);
-                    if dw > 2.0 * band + gmax {
+                let reach = reach + 2.0 * p.dt * wall.velocity.norm();
+                for marker in contact_markers(body.surface.len()) {
+                    let x = &body.surface[marker];
+                    let gap = wall.distance(x);
+                    if gap > reach {
                         continue;
                     }
-                    let Some((phi, _n)) = signed_distance(&body.surface, &x, band) else {
+                    let Some(wb) = NodeWeights::at(solver, x, cell) else {
                         continue;
                     };
-                    let gap = phi + dw;
                     let n = wall.normal;
-                    let un0 = (solver.v_n[slot] - wall.velocity).dot(&n);
+                    let un0 = (wb.interpolate(&solver.v_n) - wall.velocity).dot(&n);
                     if gap > gmax + window(un0, p) {
                         continue;
                     }
                     out.push(Contact {
                         a: Partner::Wall { wall: wall.id },
                         b: body.id,
-                        slot_b: slot,
-                        node: *node,
+                        marker,
+                        point: *x,
+                        weights_b: wb,
+                        weights_a: wb,
                         normal: n,
                         gap,
                         friction: wall.friction,
@@ -151,7 +144,70 @@ pub fn candidate_pairs(solvers: &[BodySolver]) -> Vec<(usize, usize)> {
     pairs
 }
 
-/// Candidate contacts at the nodes shared by two bodies.
+/// Candidate contacts of the markers of body `ib` on the boundary of body `ia`.
+#[allow(clippy::too_many_arguments)]
+fn markers_on_boundary(
+    ia: usize,
+    ib: usize,
+    bodies: &[Body],
+    solvers: &[BodySolver],
+    cell: f64,
+    friction: f64,
+    p: &StepParams,
+    settings: &ContactSettings,
+    out: &mut Vec<Contact>,
+) {
+    let gmax = settings.gap_cells * cell;
+    let slop = settings.slop_cells * cell;
+    let (sa, sb) = (&solvers[ia], &solvers[ib]);
+    let reach = gmax + 2.0 * p.dt * (max_speed(sa) + max_speed(sb));
+    let search = reach.max(MAX_OVERLAP_CELLS * cell);
+    let (lo, hi) = bodies[ia].bounds();
+    let (lo, hi) = (lo.add_scalar(-search), hi.add_scalar(search));
+    let surface = &bodies[ib].surface;
+    for marker in contact_markers(surface.len()) {
+        let x = &surface[marker];
+        if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
+            continue;
+        }
+        let Some(near) = nearest_on_polyline(&bodies[ia].surface, x, search) else {
+            continue;
+        };
+        let gap = near.distance;
+        if gap > reach || gap < -MAX_OVERLAP_CELLS * cell {
+            continue;
+        }
+        let (Some(wb), Some(wa)) = (
+            NodeWeights::at(sb, x, cell),
+            NodeWeights::at(sa, &near.point, cell),
+        ) else {
+            continue;
+        };
+        let n = near.normal;
+        let un0 = (wb.interpolate(&sb.v_n) - wa.interpolate(&sa.v_n)).dot(&n);
+        if gap > gmax + window(un0, p) {
+            continue;
+        }
+        out.push(Contact {
+            a: Partner::Body { body: ia },
+            b: ib,
+            marker,
+            point: *x,
+            weights_b: wb,
+            weights_a: wa,
+            normal: n,
+            gap,
+            friction,
+            bias: bias(gap, un0, p, slop, cell),
+            wall_velocity: Vec2::zeros(),
+            impulse: [0.0; 2],
+            u_free: [0.0; 2],
+        });
+    }
+}
+
+/// Candidate contacts between bodies whose node patches overlap, each body's markers on
+/// the other's boundary.
 pub fn body_contacts(
     bodies: &[Body],
     solvers: &[BodySolver],
@@ -160,72 +216,34 @@ pub fn body_contacts(
     p: &StepParams,
     settings: &ContactSettings,
 ) -> Vec<Contact> {
-    let band = BAND_CELLS * cell;
-    let gmax = settings.gap_cells * cell;
-    let slop = settings.slop_cells * cell;
     let pairs = candidate_pairs(solvers);
     pairs
         .par_iter()
-        .map(|&(ia, ib)| {
+        .map(|&(i, j)| {
             let mut out = Vec::new();
-            let (sa, sb) = (&solvers[ia], &solvers[ib]);
-            let Some((lo, hi)) = sa.patch.overlap(&sb.patch) else {
-                return out;
-            };
-            let (alo, ahi) = expanded_bounds(&bodies[ia], band);
-            let (blo, bhi) = expanded_bounds(&bodies[ib], band);
-            for j in lo[1]..=hi[1] {
-                for i in lo[0]..=hi[0] {
-                    let node = [i, j];
-                    let (Some(slot_a), Some(slot_b)) = (sa.slot(node), sb.slot(node)) else {
-                        continue;
-                    };
-                    let x = Vec2::new(i as f64 * cell, j as f64 * cell);
-                    let inside = |lo: &Vec2, hi: &Vec2| {
-                        x.x >= lo.x && x.y >= lo.y && x.x <= hi.x && x.y <= hi.y
-                    };
-                    if !inside(&alo, &ahi) || !inside(&blo, &bhi) {
-                        continue;
-                    }
-                    let Some((pa, na)) = signed_distance(&bodies[ia].surface, &x, band) else {
-                        continue;
-                    };
-                    let Some((pb, nb)) = signed_distance(&bodies[ib].surface, &x, band) else {
-                        continue;
-                    };
-                    let gap = pa + pb;
-                    if gap > gmax + 2.0 * p.dt * (sb.v_n[slot_b] - sa.v_n[slot_a]).norm() {
-                        continue;
-                    }
-                    let nn = na - nb;
-                    if nn.norm() < 1e-12 {
-                        continue;
-                    }
-                    let n = nn / nn.norm();
-                    let un0 = (sb.v_n[slot_b] - sa.v_n[slot_a]).dot(&n);
-                    if gap > gmax + window(un0, p) {
-                        continue;
-                    }
-                    out.push(Contact {
-                        a: Partner::Body {
-                            body: ia,
-                            slot: slot_a,
-                        },
-                        b: ib,
-                        slot_b,
-                        node,
-                        normal: n,
-                        gap,
-                        friction,
-                        bias: bias(gap, un0, p, slop, cell),
-                        wall_velocity: Vec2::zeros(),
-                        impulse: [0.0; 2],
-                        u_free: [0.0; 2],
-                    });
-                }
-            }
+            markers_on_boundary(i, j, bodies, solvers, cell, friction, p, settings, &mut out);
+            markers_on_boundary(j, i, bodies, solvers, cell, friction, p, settings, &mut out);
             out
         })
         .flatten()
         .collect()
+}
+
+/// One boundary marker in this many carries a contact (markers are laid a quarter cell
+/// apart, so contact markers are about one cell apart).
+///
+/// Why not every marker: the velocity along a boundary is a cubic spline with about one
+/// coefficient per cell, so four contacts per cell are nearly linearly dependent and W is
+/// close to singular. On a disc pressed quasi-statically against a wall (16 cells across),
+/// Gauss–Seidel then stalled at its cap in 1000 of 2100 steps and the wall forces were out
+/// of balance by up to 10%; every second marker still stalled in 200 steps. One contact per
+/// cell converges in about 11 sweeps and balances the walls to 0.8% at every step. The
+/// markers between two contact markers follow the spline and may sink into the partner by
+/// a few hundredths of a cell where the boundary bends most (0.065 cell at the edge of the
+/// flattened contact of that disc at ε = 0.17).
+pub const MARKERS_PER_CONTACT: usize = 4;
+
+/// Indices of the contact markers of a boundary of `n` markers.
+fn contact_markers(n: usize) -> impl Iterator<Item = usize> {
+    (0..n).step_by(MARKERS_PER_CONTACT)
 }

@@ -1,38 +1,51 @@
 //! Contact Dynamics between bodies and with rigid walls (DESIGN step 3).
 //!
-//! Candidate contacts are grid nodes: a node shared by two bodies, or a body node near a
-//! wall. The gap is measured between the bodies' boundaries (signed distances of the node
-//! to each boundary, summed), so contact does not switch on while the bodies are still a
-//! spline support apart. Local velocities u = Hᵀv, the Delassus operator W = HᵀM̂⁻¹H is
-//! built by back-substitution with each body's factor, and Signorini + Coulomb are solved
-//! by nonlinear Gauss–Seidel (as in LMGC90/Siconos), then v = v_free + M̂⁻¹H r.
+//! Candidate contacts are the bodies' boundary markers (one in
+//! [`detect::MARKERS_PER_CONTACT`], about one per cell): a marker of body `b` near the
+//! boundary polyline of another body `a`, or near a wall. The gap is the signed distance
+//! of the marker to the partner's boundary, so contact starts when the boundaries touch.
+//! The marker's velocity is interpolated from its body's grid with the same renormalised
+//! spline weights that move it (`BodySolver::grid_to_particle`), and the partner's velocity
+//! at the nearest boundary point likewise, so the gap the contact law closes is exactly the
+//! gap the boundaries close in the step (to first order in the step). Each body pair is
+//! treated both ways (markers of `a` on `b` and of `b` on `a`), so neither boundary can be
+//! pierced by the other's corners. Local velocities u = Hᵀv, the Delassus operator
+//! W = HᵀM̂⁻¹H is built by back-substitution with each body's factor, and Signorini +
+//! Coulomb are solved by nonlinear Gauss–Seidel (as in LMGC90/Siconos), then
+//! v = v_free + M̂⁻¹H r.
 
 pub mod delassus;
 pub mod detect;
 pub mod law;
 pub mod nlgs;
 
+pub use crate::implicit::NodeWeights;
 use crate::math::Vec2;
 
-/// The first partner of a contact: another body (at one of its active nodes) or a wall.
+/// The first partner of a contact: another body or a wall.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Partner {
-    Body { body: usize, slot: usize },
+    Body { body: usize },
     Wall { wall: usize },
 }
 
-/// One node-based contact between partner `a` and body `b`. The impulse r = (r_n, r_t)
-/// (N·s/m) acts on `b` as r_n n + r_t t and on `a` as the opposite; the local velocity is
-/// that of `b` relative to `a` at the node.
+/// One marker-based contact between partner `a` and body `b`. The impulse r = (r_n, r_t)
+/// (N·s/m) acts on `b` as r_n n + r_t t at its marker and on `a` as the opposite at the
+/// nearest point of its boundary; the local velocity is that of `b` relative to `a`.
 #[derive(Clone, Debug)]
 pub struct Contact {
     pub a: Partner,
     pub b: usize,
-    /// Active-node index of the node in body `b`.
-    pub slot_b: usize,
-    /// Global grid node (integer coordinates).
-    pub node: [i64; 2],
-    /// Unit normal, from `a` to `b` (m).
+    /// Index of the boundary marker of body `b`.
+    pub marker: usize,
+    /// Position of the marker at the start of the step (m).
+    pub point: Vec2,
+    /// Interpolation weights of the marker on `b`'s nodes.
+    pub weights_b: NodeWeights,
+    /// Interpolation weights of the nearest boundary point on `a`'s nodes (unused for a
+    /// wall).
+    pub weights_a: NodeWeights,
+    /// Unit normal, from `a` to `b` (the partner's outward normal).
     pub normal: Vec2,
     /// Gap between the boundaries at the start of the step (m); negative = overlap.
     pub gap: f64,
@@ -57,27 +70,29 @@ impl Contact {
         Vec2::new(-self.normal.y, self.normal.x)
     }
 
-    /// Key identifying the same contact from one step to the next (warm start).
-    pub fn key(&self) -> (i64, usize, [i64; 2]) {
+    /// Key identifying the same contact from one step to the next (warm start): markers
+    /// keep their index for the whole run.
+    pub fn key(&self) -> (i64, usize, usize) {
         let a = match self.a {
-            Partner::Body { body, .. } => body as i64,
+            Partner::Body { body } => body as i64,
             Partner::Wall { wall } => -1 - wall as i64,
         };
-        (a, self.b, self.node)
+        (a, self.b, self.marker)
     }
 }
 
 /// Settings of the contact solver (script-visible).
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ContactSettings {
-    /// Convergence tolerance on ‖Δr‖/‖r‖ over one sweep (-).
+    /// Convergence tolerance: largest violation of the contact laws in velocity, relative
+    /// to the largest free velocity or bias of the contacts (-). See `nlgs`.
     pub tolerance: f64,
     /// Iteration cap of the Gauss–Seidel sweeps.
     pub max_iterations: usize,
     /// Relaxation ω ∈ (0, 2) of the local updates (-).
     pub relaxation: f64,
-    /// Nodes whose gap exceeds this many cells (plus what they can close in two steps at
-    /// their approach speed) are not candidates (-).
+    /// Markers whose gap exceeds this many cells (plus what they can close in two steps
+    /// at their approach speed) are not candidates (-).
     pub gap_cells: f64,
     /// Overlap of the boundaries that a contact tolerates without pushing the bodies
     /// apart (cells). Larger values damp resting contacts better; the tolerated overlap
@@ -93,7 +108,10 @@ fn default_slop_cells() -> f64 {
 impl Default for ContactSettings {
     fn default() -> Self {
         ContactSettings {
-            tolerance: 1e-6,
+            // 1e-4 of the largest free velocity: at the compaction's 2 m/s that is a gap
+            // error of 1e-9 m per step (1e-6 cell) and a force error of ~1e-5 of the wall
+            // force; 1e-6 kept dense packings at the iteration cap in half the steps.
+            tolerance: 1e-4,
             max_iterations: 2000,
             relaxation: 1.0,
             gap_cells: 0.1,

@@ -1,7 +1,15 @@
 //! Nonlinear Gauss–Seidel on the Delassus operator (Moreau, Jean; LMGC90's NLGS).
 //! Each sweep visits the contacts in order and solves each exactly with the others frozen.
-//! The sweep stops when the impulse change ‖Δr‖/‖r‖ falls below the tolerance, or at the
-//! iteration cap (reported, never silent).
+//! The iteration stops when the contact laws hold in velocity: the natural-map residual of
+//! every contact, |r − proj_C(r − D⁻¹(u + bias))| scaled by the diagonal D of W to a
+//! velocity, falls below the tolerance times the velocity scale of the problem (the
+//! largest free velocity or bias), or at the iteration cap (reported, never silent).
+//!
+//! Why velocities, not impulse changes: boundary markers lie a quarter cell apart, so
+//! neighbouring contacts act on nearly the same nodes and W is close to singular. The
+//! velocities (and so the motion and every body's total contact force) converge in tens
+//! of sweeps, while the split of the impulse among redundant contacts keeps drifting by
+//! more than 10⁻⁶ per sweep for thousands of sweeps, without changing the motion.
 
 use super::delassus::{BodyDelassus, Entry};
 use super::law::solve_local;
@@ -56,13 +64,23 @@ pub fn solve(
         })
         .collect();
     let omega = settings.relaxation;
+    // Velocity scale: no contact law can be violated by more than this at r = 0.
+    let scale = contacts
+        .iter()
+        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+        .fold(0.0, f64::max);
+    if scale == 0.0 {
+        return ContactReport {
+            contacts: nc,
+            converged: true,
+            ..Default::default()
+        };
+    }
     let mut report = ContactReport {
         contacts: nc,
         ..Default::default()
     };
     for it in 1..=settings.max_iterations.max(1) {
-        let mut dr2 = 0.0;
-        let mut r2 = 0.0;
         for ci in 0..nc {
             let c = &contacts[ci];
             let mut u = c.u_free;
@@ -90,15 +108,9 @@ pub fn solve(
                 }
                 contacts[ci].impulse = rn;
             }
-            dr2 += delta[0] * delta[0] + delta[1] * delta[1];
-            r2 += rn[0] * rn[0] + rn[1] * rn[1];
         }
         report.iterations = it;
-        report.residual = if r2 > 0.0 {
-            (dr2 / r2).sqrt()
-        } else {
-            dr2.sqrt()
-        };
+        report.residual = velocity_residual(contacts, entries, &z, &wcc, d) / scale;
         if report.residual <= settings.tolerance {
             report.converged = true;
             break;
@@ -120,4 +132,40 @@ fn add_column(z: &mut [f64], op: &BodyDelassus, block: usize, d: usize, r: [f64;
             *zi += wi * r[a];
         }
     }
+}
+
+/// Largest natural-map residual of the contact laws (m/s): for the normal part
+/// |r_n − max(0, r_n − (u_n + bias)/W_nn)|·W_nn, for the tangential part (with friction)
+/// |r_t − clamp(r_t − u_t/W_tt, ±μ r_n)|·W_tt. Zero exactly when Signorini and Coulomb
+/// hold (Alart–Curnier / natural map of the complementarity problem).
+fn velocity_residual(
+    contacts: &[Contact],
+    entries: &[Vec<Entry>],
+    z: &[Vec<f64>],
+    wcc: &[[[f64; 2]; 2]],
+    d: usize,
+) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (ci, c) in contacts.iter().enumerate() {
+        let mut u = c.u_free;
+        for en in &entries[ci] {
+            for a in 0..d {
+                u[a] += z[en.body][en.block * d + a];
+            }
+        }
+        let (wn, r) = (wcc[ci][0][0], c.impulse);
+        if wn > 0.0 {
+            let rn = (r[0] - (u[0] + c.bias) / wn).max(0.0);
+            worst = worst.max((r[0] - rn).abs() * wn);
+        }
+        if d == 2 {
+            let wt = wcc[ci][1][1];
+            if wt > 0.0 {
+                let lim = c.friction * r[0].max(0.0);
+                let rt = (r[1] - u[1] / wt).clamp(-lim, lim);
+                worst = worst.max((r[1] - rt).abs() * wt);
+            }
+        }
+    }
+    worst
 }
