@@ -5,6 +5,7 @@
 //! forces of plane strain are per metre of thickness (N/m).
 
 pub mod body;
+pub mod checkpoint;
 pub mod contact;
 pub mod error;
 pub mod fit;

@@ -17,7 +17,12 @@ use mpmcd::script::{self, Limits, Outcome, Progress, RunOptions, ScriptError};
 #[command(name = "mpmcd", version, about)]
 struct Cli {
     /// The experiment script (Rhai), e.g. scripts/compaction.rhai.
-    script: PathBuf,
+    #[arg(required_unless_present = "resume")]
+    script: Option<PathBuf>,
+    /// Continue the interrupted run in DIR from its last checkpoint (same script, same
+    /// parameters; history.csv and the VTK series are continued).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["script", "sets", "out", "force", "plan"])]
+    resume: Option<PathBuf>,
     /// Override a script parameter: --set NAME=VALUE (typed like the script's default).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
@@ -87,11 +92,21 @@ fn run() -> Result<(), ScriptError> {
         };
         sets.push((k.trim().to_string(), v.to_string()));
     }
-    let threads = cli.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
+    // `--resume DIR`: the run's own script and parameters, checked against its checkpoint.
+    let resume = match &cli.resume {
+        Some(dir) => Some(
+            mpmcd::checkpoint::plan_resume(dir).map_err(|e| ScriptError::Usage(e.to_string()))?,
+        ),
+        None => None,
+    };
+    let threads = cli
+        .threads
+        .or(resume.as_ref().map(|r| r.threads))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
     if threads == 0 {
         return Err(ScriptError::Usage("--threads must be at least 1".into()));
     }
@@ -112,10 +127,28 @@ fn run() -> Result<(), ScriptError> {
     if let Some(n) = cli.max_array_size {
         limits.max_array_size = n;
     }
+    let (script, out) = match (&resume, &cli.resume) {
+        (Some(r), Some(dir)) => {
+            sets = r.sets.clone();
+            if !cli.quiet {
+                println!(
+                    "resuming {} from t = {:e} s, step {}",
+                    dir.display(),
+                    r.time,
+                    r.step
+                );
+            }
+            (r.script.clone(), Some(dir.clone()))
+        }
+        _ => (
+            cli.script.clone().expect("clap requires a script"),
+            cli.out.clone(),
+        ),
+    };
     let opts = RunOptions {
-        script: cli.script.clone(),
+        script,
         sets,
-        out: cli.out.clone(),
+        out,
         force: cli.force,
         plan_only: cli.plan,
         limits,
@@ -156,7 +189,11 @@ fn run() -> Result<(), ScriptError> {
             p.message
         ));
     });
-    let result = script::run(opts, sink, interrupt);
+    let result = if resume.is_some() {
+        script::resume(opts, sink, interrupt)
+    } else {
+        script::run(opts, sink, interrupt)
+    };
     bar.finish_and_clear();
     match result? {
         Outcome::Finished {

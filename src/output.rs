@@ -22,6 +22,11 @@ pub struct Output {
     contacts: Option<VtkSeries>,
     /// Write `contacts.pvd` with each VTK snapshot.
     pub write_contacts: bool,
+    /// While set, [`Output::flush`] writes nothing (`--resume` replays the script up to
+    /// its checkpoint without touching `history.csv`).
+    pub hold_flush: bool,
+    /// VTK frames written since the last checkpoint.
+    pub frames_since_checkpoint: u64,
     last_flush: Instant,
     started: Instant,
 }
@@ -37,9 +42,75 @@ impl Output {
             walls: VtkSeries::new(dir, "walls")?,
             contacts: None,
             write_contacts: false,
+            hold_flush: false,
+            frames_since_checkpoint: 0,
             last_flush: Instant::now(),
             started: Instant::now(),
         })
+    }
+
+    /// Reopens the output directory of an interrupted run (`--resume`) without clearing
+    /// it: the VTK series are read back from their `.pvd` and the frames after `step`
+    /// dropped; the history starts empty (see [`Output::set_history`]) and the rows on
+    /// disk are returned, to be cut at the checkpoint. Flushing is held.
+    pub fn reopen(dir: &Path, step: u64) -> Result<(Output, Option<History>)> {
+        crate::io::atomic::remove_temp_files(dir)?;
+        let series = |name: &str| -> Result<Option<VtkSeries>> {
+            if !dir.join(format!("{name}.pvd")).is_file() {
+                return Ok(None);
+            }
+            let mut s = VtkSeries::resume(dir, name)?;
+            s.truncate_after(step)?;
+            Ok(Some(s))
+        };
+        let particles = match series("particles")? {
+            Some(s) => s,
+            None => VtkSeries::new(dir, "particles")?,
+        };
+        let walls = match series("walls")? {
+            Some(s) => s,
+            None => VtkSeries::new(dir, "walls")?,
+        };
+        let path = dir.join("history.csv");
+        let on_disk = if path.is_file() {
+            Some(History::load(&path)?)
+        } else {
+            None
+        };
+        let out = Output {
+            dir: dir.to_path_buf(),
+            history: History::new(&path),
+            particles,
+            walls,
+            contacts: series("contacts")?,
+            write_contacts: false,
+            hold_flush: true,
+            frames_since_checkpoint: 0,
+            last_flush: Instant::now(),
+            started: Instant::now(),
+        };
+        Ok((out, on_disk))
+    }
+
+    /// The rows recorded so far.
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+
+    /// Replaces the recorded rows (resume from a checkpoint).
+    pub fn set_history(&mut self, h: History) {
+        self.history = h;
+    }
+
+    /// Wall-clock seconds of the run so far, as in the `wall_s` column.
+    pub fn wall_seconds(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// Continues the `wall_s` column from `s` seconds (resume).
+    pub fn set_wall_seconds(&mut self, s: f64) {
+        let d = std::time::Duration::from_secs_f64(s.max(0.0));
+        self.started = Instant::now().checked_sub(d).unwrap_or_else(Instant::now);
     }
 
     pub fn dir(&self) -> &Path {
@@ -118,6 +189,9 @@ impl Output {
     }
 
     pub fn flush(&mut self) -> Result<()> {
+        if self.hold_flush {
+            return Ok(());
+        }
         self.last_flush = Instant::now();
         if self.history.is_empty() {
             return Ok(());
@@ -128,6 +202,7 @@ impl Output {
     /// Writes one VTK frame of the points and walls (and contacts when asked).
     pub fn write_vtk(&mut self, scene: &Scene) -> Result<()> {
         let step = scene.step_count;
+        self.frames_since_checkpoint += 1;
         self.particles.write(step, &particle_frame(scene))?;
         self.walls.write(step, &wall_frame(scene))?;
         if self.write_contacts {

@@ -155,7 +155,7 @@ impl Stage {
 }
 
 /// Calls and time per stage.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
     pub calls: HashMap<Stage, u64>,
     pub time: HashMap<Stage, Duration>,
@@ -239,7 +239,7 @@ impl Plan {
 }
 
 /// What one step did.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct StepReport {
     pub newton_iterations: usize,
     pub newton_residual: f64,

@@ -51,7 +51,9 @@ impl WallPlane {
     }
 }
 
-/// A rigid wall.
+/// A rigid wall. Serialised for checkpoints without its velocity law, which the
+/// script (or the caller) sets again.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Wall {
     /// Index among the scene's walls.
     pub id: usize,
@@ -64,6 +66,7 @@ pub struct Wall {
     /// Velocity of the current step (m/s).
     pub velocity: Vec2,
     /// Velocity law; `None` keeps the wall fixed.
+    #[serde(skip)]
     pub motion: Option<Box<dyn WallMotion>>,
     /// Force the bodies exerted on the wall during the last step (N/m): −Σ impulses / h.
     pub force: Vec2,

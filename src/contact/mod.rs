@@ -15,7 +15,7 @@ pub mod nlgs;
 use crate::math::Vec2;
 
 /// The first partner of a contact: another body (at one of its active nodes) or a wall.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Partner {
     Body { body: usize, slot: usize },
     Wall { wall: usize },
@@ -24,7 +24,7 @@ pub enum Partner {
 /// One node-based contact between partner `a` and body `b`. The impulse r = (r_n, r_t)
 /// (N·s/m) acts on `b` as r_n n + r_t t and on `a` as the opposite; the local velocity is
 /// that of `b` relative to `a` at the node.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Contact {
     pub a: Partner,
     pub b: usize,
@@ -103,7 +103,7 @@ impl Default for ContactSettings {
 }
 
 /// What a contact solve reports.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactReport {
     pub contacts: usize,
     pub active: usize,

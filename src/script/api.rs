@@ -120,7 +120,7 @@ fn with_output<T>(
         return super::terminate(PLAN_DONE);
     }
     if b.output.is_none() {
-        let mut out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
+        let mut out = engine_result(super::open_output(b))?;
         out.write_contacts = b.write_contacts;
         b.output = Some(out);
     }
@@ -307,12 +307,14 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             );
         }
         b.running = true;
+        b.defer_interrupt.store(true, Ordering::SeqCst);
     }
     struct Running(SharedRef);
     impl Drop for Running {
         fn drop(&mut self) {
             if let Ok(mut b) = self.0.try_borrow_mut() {
                 b.running = false;
+                b.defer_interrupt.store(false, Ordering::SeqCst);
             }
         }
     }
@@ -337,6 +339,10 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             engine_result(info.write(out.dir()))?;
         }
         b.run_info = Some(info);
+    }
+    // `--resume`: the checkpointed state replaces the scene (or this stage is over).
+    if engine_result(super::at_run_until(&sh))? {
+        return Ok(());
     }
     loop {
         // Observers due at the current time.
@@ -379,11 +385,17 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         if sh.borrow().interrupt.load(Ordering::SeqCst) {
             let step = with_scene(&sh, |s| s.step_count)?;
             let _ = with_output(&sh, |o, s| o.write_vtk(s));
+            let dir = sh.borrow().out_dir.display().to_string();
+            let saved = match super::write_checkpoint(&sh, false) {
+                Ok(()) => format!("; continue it with `mpmcd --resume {dir}`"),
+                Err(e) => format!("; the checkpoint could not be written: {e}"),
+            };
             sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!(
-                "stopped by the user (Ctrl-C) at step {step}"
+                "stopped by the user (Ctrl-C) at step {step}{saved}"
             )));
             return super::terminate(super::INTERRUPTED);
         }
+        engine_result(super::maybe_checkpoint(&sh))?;
         // Wall velocities from the script's closures (evaluated at the start of the step).
         let motions: Vec<(usize, FnPtr)> = sh.borrow().motions.clone();
         if !motions.is_empty() {
@@ -441,7 +453,7 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         let _ = with_output(&sh, |o, _| o.maybe_flush());
     }
     with_output(&sh, |o, _| o.flush())?;
-    Ok(())
+    engine_result(super::write_checkpoint(&sh, true))
 }
 
 fn record(h: &mut SceneHandle, map: Map) -> RResult<()> {
@@ -721,6 +733,23 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
             with_scene(&h.0, |s| {
                 crate::measure::boundary_gap(&s.bodies[i as usize], &s.bodies[j as usize])
             })
+        },
+    );
+    engine.register_set(
+        "checkpoint_every",
+        |h: &mut SceneHandle, v: Dynamic| -> RResult<()> {
+            let iv = as_f64(&v, "checkpoint_every")?;
+            if !(iv >= 0.0 && iv.is_finite()) {
+                return err(format!(
+                    "checkpoint_every = {iv} s is out of range: allowed [0, inf) s of simulated \
+                     time (0: only on Ctrl-C and when run_until ends)"
+                ));
+            }
+            let t = with_scene(&h.0, |s| s.time)?;
+            let mut b = h.0.borrow_mut();
+            b.ckpt.every = Some(iv);
+            b.ckpt.next = t + iv;
+            Ok(())
         },
     );
     engine.register_set("write_contacts", |h: &mut SceneHandle, on: bool| {

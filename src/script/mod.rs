@@ -15,6 +15,8 @@ use std::sync::Arc;
 
 use rhai::{Engine, EvalAltResult, FnPtr, Position};
 
+use crate::checkpoint::{self, Checkpoint, RunState};
+use crate::io::history::History;
 use crate::io::run_info::RunInfo;
 use crate::output::Output;
 use crate::scene::Scene;
@@ -148,6 +150,31 @@ pub(crate) struct Shared {
     pub running: bool,
     /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
     pub write_contacts: bool,
+    /// Checkpoints and `--resume`.
+    pub ckpt: Ckpt,
+    /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
+    /// checkpoint is written) instead of stopping script code at once.
+    pub defer_interrupt: Arc<AtomicBool>,
+}
+
+/// Checkpoint schedule and resume state of a run (see [`crate::checkpoint`]).
+#[derive(Default)]
+pub(crate) struct Ckpt {
+    /// `s.checkpoint_every` (s of simulated time); `None`: with each VTK snapshot.
+    pub every: Option<f64>,
+    /// Simulated time when the next periodic checkpoint is due (with `every`).
+    pub next: f64,
+    /// `run_until` calls started so far.
+    pub calls: usize,
+    /// `--resume`: set until the checkpoint's `run_until` call is reached.
+    pub resume: Option<Resume>,
+}
+
+/// What `--resume` restores.
+pub(crate) struct Resume {
+    pub latest: Checkpoint,
+    /// `history.csv` as found in the output directory.
+    pub on_disk: Option<History>,
 }
 
 impl Shared {
@@ -178,6 +205,8 @@ impl Shared {
             run_info: None,
             running: false,
             write_contacts: false,
+            ckpt: Ckpt::default(),
+            defer_interrupt: Arc::new(AtomicBool::new(false)),
         }
     }
 }
@@ -236,11 +265,12 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     // Rhai counts operations per call of a callback; this counter is for the whole run
     // (callbacks included). Ctrl-C also stops script code outside `run_until`.
     let flag = shared.borrow().interrupt.clone();
+    let defer = shared.borrow().defer_interrupt.clone();
     let ops = std::sync::atomic::AtomicU64::new(0);
     let max_ops = limits.max_operations;
     engine.on_progress(move |_| {
         use std::sync::atomic::Ordering::Relaxed;
-        if flag.load(Relaxed) {
+        if flag.load(Relaxed) && !defer.load(Relaxed) {
             return Some(rhai::Dynamic::from(INTERRUPTED.to_string()));
         }
         if max_ops > 0 && ops.fetch_add(1, Relaxed) >= max_ops {
@@ -289,6 +319,37 @@ pub fn run(
     sink: Box<dyn FnMut(&Progress)>,
     interrupt: Arc<AtomicBool>,
 ) -> Result<Outcome, ScriptError> {
+    run_with(opts, None, sink, interrupt)
+}
+
+/// `mpmcd --resume`: runs the script again (`opts` from [`checkpoint::plan_resume`],
+/// `opts.out` the run's directory); when it reaches the `run_until` of the last
+/// checkpoint, the checkpointed state replaces the scene and the run continues, with
+/// `history.csv` and the VTK series cut at the checkpoint and continued.
+pub fn resume(
+    opts: RunOptions,
+    sink: Box<dyn FnMut(&Progress)>,
+    interrupt: Arc<AtomicBool>,
+) -> Result<Outcome, ScriptError> {
+    let dir = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out_dir(&opts.script));
+    let latest = checkpoint::read(&checkpoint::latest_path(&dir))
+        .map_err(|e| ScriptError::Usage(e.to_string()))?;
+    let r = Resume {
+        latest,
+        on_disk: None,
+    };
+    run_with(opts, Some(r), sink, interrupt)
+}
+
+fn run_with(
+    opts: RunOptions,
+    resume: Option<Resume>,
+    sink: Box<dyn FnMut(&Progress)>,
+    interrupt: Arc<AtomicBool>,
+) -> Result<Outcome, ScriptError> {
     let text = std::fs::read_to_string(&opts.script).map_err(|e| {
         ScriptError::Usage(format!("cannot read script {}: {e}", opts.script.display()))
     })?;
@@ -321,6 +382,7 @@ pub fn run(
         sink,
         interrupt,
     )));
+    shared.borrow_mut().ckpt.resume = resume;
     let engine = build_engine(&shared, &limits);
     let fmt = |e: &EvalAltResult| {
         errors::format_error(&opts.script, e, Some(&engine), &limits, Some(&text))
@@ -376,6 +438,13 @@ pub fn run(
                 finish(&mut sh, status);
                 return Err(f);
             }
+            if let Some(r) = sh.ckpt.resume.as_ref() {
+                return Err(ScriptError::Usage(format!(
+                    "--resume: the script ended before its run_until call {} (0-based), \
+                     where the checkpoint was written",
+                    r.latest.run.run_until_index
+                )));
+            }
             if let Some(out) = sh.output.as_mut() {
                 out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
             }
@@ -430,4 +499,172 @@ pub(crate) fn terminate<T>(token: &str) -> Result<T, Box<EvalAltResult>> {
         rhai::Dynamic::from(token.to_string()),
         Position::NONE,
     )))
+}
+
+/// Creates the output on first use: a fresh directory (checkpoints of an earlier run
+/// removed), or on `--resume` the interrupted run's, reopened at the checkpoint's step.
+pub(crate) fn open_output(b: &mut Shared) -> crate::Result<Output> {
+    if let Some(r) = b.ckpt.resume.as_mut() {
+        let (out, on_disk) = Output::reopen(&b.out_dir, r.latest.scene.step_count)?;
+        r.on_disk = on_disk;
+        return Ok(out);
+    }
+    let out = Output::create(&b.out_dir, b.opts.force)?;
+    checkpoint::clear(&b.out_dir)?;
+    Ok(out)
+}
+
+/// Writes a checkpoint of the run as it stands (between steps): `history.csv` is
+/// flushed first, so that it holds every row the checkpoint counts. Nothing is written
+/// while `--resume` replays the script up to its checkpoint.
+pub(crate) fn write_checkpoint(sh: &SharedRef, stage_end: bool) -> crate::Result<()> {
+    let mut b = sh.borrow_mut();
+    let b = &mut *b;
+    if b.ckpt.resume.is_some() {
+        return Ok(());
+    }
+    let (Some(scene), Some(out)) = (b.scene.as_ref(), b.output.as_mut()) else {
+        return Ok(());
+    };
+    out.flush()?;
+    let run = RunState {
+        script: b.opts.script.clone(),
+        script_abs: b
+            .opts
+            .script
+            .canonicalize()
+            .unwrap_or_else(|_| b.opts.script.clone()),
+        script_hash: crate::io::run_info::script_hash(b.script_text.as_bytes()),
+        parameters: b.params.resolved.clone(),
+        threads: b.opts.threads,
+        run_until_index: b.ckpt.calls.saturating_sub(1),
+        stage_end,
+        every: b.every.iter().map(|e| (e.interval, e.next)).collect(),
+        checkpoint_every: b.ckpt.every.map(|iv| (iv, b.ckpt.next)),
+        history_rows: out.history().len(),
+        wall_s: out.wall_seconds(),
+        write_contacts: b.write_contacts,
+    };
+    checkpoint::write(out.dir(), &run, scene)?;
+    out.frames_since_checkpoint = 0;
+    Ok(())
+}
+
+/// The periodic checkpoint, between steps: after each VTK snapshot by default, or every
+/// `s.checkpoint_every` seconds of simulated time when set (0: none).
+pub(crate) fn maybe_checkpoint(sh: &SharedRef) -> crate::Result<()> {
+    let due = {
+        let mut b = sh.borrow_mut();
+        let b = &mut *b;
+        let (Some(scene), Some(out)) = (b.scene.as_ref(), b.output.as_ref()) else {
+            return Ok(());
+        };
+        match b.ckpt.every {
+            None => out.frames_since_checkpoint > 0,
+            Some(iv) if iv > 0.0 => {
+                // Half a step of slack, as for `every` observers.
+                let now = scene.time + 0.5 * scene.settings.dt;
+                if now >= b.ckpt.next {
+                    let k = ((now - b.ckpt.next) / iv).floor() + 1.0;
+                    let next = b.ckpt.next + k * iv;
+                    b.ckpt.next = if next > now { next } else { now + iv };
+                    true
+                } else {
+                    false
+                }
+            }
+            Some(_) => false,
+        }
+    };
+    if due {
+        write_checkpoint(sh, false)
+    } else {
+        Ok(())
+    }
+}
+
+/// Called when `run_until` starts, after the output exists: counts the call and, on
+/// `--resume`, puts a checkpointed state into the scene. Before the checkpoint's own
+/// `run_until` call, that is the state at the end of the call (so that the script code
+/// between stages sees what it saw), and the call returns at once (`true`); at that
+/// call, the checkpoint itself, after which the run continues (`false` unless the
+/// checkpoint was written at the end of the call).
+pub(crate) fn at_run_until(sh: &SharedRef) -> crate::Result<bool> {
+    let mut b = sh.borrow_mut();
+    let b = &mut *b;
+    let index = b.ckpt.calls;
+    b.ckpt.calls += 1;
+    let Some(k) = b.ckpt.resume.as_ref().map(|r| r.latest.run.run_until_index) else {
+        return Ok(false);
+    };
+    if index < k {
+        let ck = checkpoint::read(&checkpoint::stage_end_path(&b.out_dir, index))?;
+        let r = b.ckpt.resume.take().expect("resuming");
+        let res = apply_checkpoint(b, ck, r.on_disk.as_ref(), false);
+        b.ckpt.resume = Some(r);
+        res?;
+        return Ok(true);
+    }
+    let r = b.ckpt.resume.take().expect("resuming");
+    let stage_end = r.latest.run.stage_end;
+    apply_checkpoint(b, r.latest, r.on_disk.as_ref(), true)?;
+    Ok(stage_end)
+}
+
+/// Restores `ck` into the scene, the observers and the output (see [`at_run_until`]);
+/// `last`: the final checkpoint, after which `history.csv` is rewritten.
+fn apply_checkpoint(
+    b: &mut Shared,
+    ck: Checkpoint,
+    on_disk: Option<&History>,
+    last: bool,
+) -> crate::Result<()> {
+    let changed = |what: &str| {
+        Err(crate::Error::Scene(format!(
+            "--resume: {what} differ from the checkpoint's: the run cannot be continued"
+        )))
+    };
+    if ck.run.script_hash != crate::io::run_info::script_hash(b.script_text.as_bytes()) {
+        return changed("the script's contents");
+    }
+    if ck.run.parameters != b.params.resolved {
+        return changed("the script's parameters");
+    }
+    let same_every = ck.run.every.len() == b.every.len()
+        && ck
+            .run
+            .every
+            .iter()
+            .zip(&b.every)
+            .all(|((iv, _), e)| iv.to_bits() == e.interval.to_bits());
+    if !same_every {
+        return changed("the `every` observers");
+    }
+    let (Some(scene), Some(out)) = (b.scene.as_mut(), b.output.as_mut()) else {
+        return changed("the scene and output");
+    };
+    checkpoint::restore(scene, ck.scene)?;
+    for ((_, next), e) in ck.run.every.iter().zip(b.every.iter_mut()) {
+        e.next = *next;
+    }
+    if let Some((iv, next)) = ck.run.checkpoint_every {
+        b.ckpt.every = Some(iv);
+        b.ckpt.next = next;
+    }
+    b.write_contacts = ck.run.write_contacts;
+    out.write_contacts = ck.run.write_contacts;
+    let empty = History::new(out.dir().join("history.csv"));
+    let full = on_disk.unwrap_or(&empty);
+    out.set_history(checkpoint::history_prefix(full, ck.run.history_rows)?);
+    out.set_wall_seconds(ck.run.wall_s);
+    if last {
+        out.hold_flush = false;
+        if out.history().is_empty() && !full.is_empty() {
+            // The rows on disk all came after the checkpoint.
+            let p = out.dir().join("history.csv");
+            std::fs::remove_file(&p).map_err(|e| crate::Error::io(&p, e))?;
+        }
+        out.flush()?;
+    }
+    Ok(())
 }
