@@ -213,6 +213,10 @@ fn stop_resume_compare(text: &str, sig: &str, ready: impl Fn(&Path) -> bool) {
             .and_then(|s| s.trim().parse::<u64>().ok())
             .unwrap_or_else(|| panic!("{err}"));
         extra.push(step);
+        // Ctrl-C wrote a checkpoint of the state it stopped at (not only the periodic one).
+        let ck = mpmcd::checkpoint::read(&mpmcd::checkpoint::latest_path(&out)).unwrap();
+        assert_eq!(ck.scene.step_count, step);
+        assert!(!ck.run.stage_end);
     }
     let r = resume(&out);
     assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
