@@ -333,14 +333,14 @@ s.add_wall(#{ point: [0.101, 0.0], normal: [-1.0, 0.0] });
 let top = s.add_wall(#{ point: [0.0, 0.1], normal: [0.0, -1.0], velocity: [0.0, -0.02], friction: 0.3 });
 s.write_contacts = true;
 s.every(2.0e-4, |st| st.record(#{ f: top.normal_force, fc: st.contact_force,
-    n: st.active_contacts, xa: a.center[0], stage: 1.0 }));
+    n: st.active_contacts, ke: st.kinetic_energy, xa: a.center[0], stage: 1.0 }));
 s.every(1.0e-2, |st| st.write_vtk());
 s.run_until(|st| st.step >= 250);
 // Script state computed between the stages, used by the second stage.
 let y1 = top.point[1];
 top.velocity = [0.0, 0.01];
 s.every(4.0e-4, |st| st.record(#{ f: top.normal_force, fc: st.contact_force,
-    n: st.active_contacts, xa: top.point[1] - y1, stage: 2.0 }));
+    n: st.active_contacts, ke: st.kinetic_energy, xa: top.point[1] - y1, stage: 2.0 }));
 s.run_until(|st| st.step >= 500);
 s.write_vtk();
 "#;
