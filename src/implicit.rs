@@ -66,7 +66,7 @@ pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
 /// weights of the point's 4×4 stencil on the nodes where the body has mass, scaled down on
 /// light nodes (see [`BOUNDARY_NODE_MASS_FRACTION`]), divided by their sum.
 /// The boundary markers move with these weights and contact impulses act through them.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct NodeWeights {
     pub len: u8,
     pub slots: [u32; 16],

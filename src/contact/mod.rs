@@ -23,7 +23,7 @@ pub use crate::implicit::NodeWeights;
 use crate::math::Vec2;
 
 /// The first partner of a contact: another body or a wall.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Partner {
     Body { body: usize },
     Wall { wall: usize },
@@ -32,7 +32,7 @@ pub enum Partner {
 /// One marker-based contact between partner `a` and body `b`. The impulse r = (r_n, r_t)
 /// (N·s/m) acts on `b` as r_n n + r_t t at its marker and on `a` as the opposite at the
 /// nearest point of its boundary; the local velocity is that of `b` relative to `a`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Contact {
     pub a: Partner,
     pub b: usize,
@@ -121,7 +121,7 @@ impl Default for ContactSettings {
 }
 
 /// What a contact solve reports.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ContactReport {
     pub contacts: usize,
     pub active: usize,
