@@ -309,6 +309,14 @@ impl BodySolver {
     /// Assembles M̂ = M + θ²h²K_T from the tangents of the last [`residual`] call and
     /// factorises it. The symbolic analysis is reused while the active nodes are unchanged.
     pub fn factorize(&mut self, body: &Body, p: &StepParams, step: u64) -> Result<()> {
+        self.assemble_iteration_matrix(body, p);
+        self.factorize_assembled(body.id, step)
+    }
+
+    /// The assembly half of [`factorize`]: M̂ = M + θ²h²K_T into the sparse values. Public
+    /// only so that benches can time assembly and factorisation apart.
+    #[doc(hidden)]
+    pub fn assemble_iteration_matrix(&mut self, body: &Body, p: &StepParams) {
         if self.symbolic_mat.is_none() || self.pattern_nodes != self.nodes {
             self.build_pattern();
         }
@@ -367,6 +375,12 @@ impl BodySolver {
                 }
             }
         }
+    }
+
+    /// The factorisation half of [`factorize`], of the matrix that
+    /// [`assemble_iteration_matrix`] left (`body` and `step` only name a failure).
+    #[doc(hidden)]
+    pub fn factorize_assembled(&mut self, body: usize, step: u64) -> Result<()> {
         let ndof = self.ndof();
         if self.bandwidth <= BANDED_MAX_BANDWIDTH {
             let mut band = BandedCholesky::zeros(ndof, self.bandwidth);
@@ -380,7 +394,7 @@ impl BodySolver {
             }
             band.factorize().map_err(|i| Error::Factorization {
                 step,
-                body: body.id,
+                body,
                 message: format!(
                     "iteration matrix M + θ²h²K is not positive definite (pivot {i} of {ndof}, node {:?})",
                     self.nodes[i / 2]
@@ -397,7 +411,7 @@ impl BodySolver {
                 SymbolicLlt::try_new(sym.as_ref(), Side::Lower).map_err(|e| {
                     Error::Factorization {
                         step,
-                        body: body.id,
+                        body,
                         message: format!("symbolic analysis: {e:?}"),
                     }
                 })?,
@@ -408,7 +422,7 @@ impl BodySolver {
             Llt::try_new_with_symbolic(self.symbolic.clone().expect("symbolic"), mat, Side::Lower)
                 .map_err(|e| Error::Factorization {
                     step,
-                    body: body.id,
+                    body,
                     message: format!("iteration matrix M + θ²h²K is not positive definite ({e:?})"),
                 })?;
         self.factor = Some(llt);
