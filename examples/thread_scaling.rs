@@ -1,0 +1,220 @@
+//! Thread scaling of a step: the default compaction scene (a jammed packing of 300 elastic
+//! discs of 2–4 mm, 6 cells across the mean diameter, dt = 5 µs, top wall at 2 m/s, as
+//! `scripts/compaction.rhai`) stepped on rayon pools of 1 and 2 threads, with the time of
+//! each stage from the scene's stage timers (`Scene::counters`).
+//!
+//!   cargo run --release --example thread_scaling -- [--count N] [--steps N] [--threads 1,2] [--out DIR]
+//!
+//! Writes `thread_scaling.csv` (threads, stage, seconds per step (wall), speedup against
+//! 1 thread, and for the whole step the process CPU seconds per step) and
+//! `thread_scaling.png` (milliseconds per step against threads, per stage and whole step,
+//! with the ideal 1/n line). Default output directory: `out/thread_scaling`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use mpmcd::generate::PackingSpec;
+use mpmcd::io::plot::{line_plot, Axes, Series, SeriesStyle};
+use mpmcd::material::{LinearElastic, Material};
+use mpmcd::math::Vec2;
+use mpmcd::scene::Stage;
+use mpmcd::{Scene, SolverSettings};
+
+/// Steps of compression before measuring, so that the contacts carry load.
+const WARM_UP_STEPS: usize = 20;
+
+fn scene(count: usize) -> mpmcd::Result<Scene> {
+    let p = PackingSpec {
+        count,
+        ..Default::default()
+    }
+    .generate()?;
+    // Number-mean diameter of the d⁻² law, cells across it and dt as compaction.rhai.
+    let d_mean = (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3);
+    let settings = SolverSettings {
+        dt: 5e-6,
+        flip: 0.0,
+        ..Default::default()
+    };
+    let mut s = Scene::new(d_mean / 6.0, settings)?;
+    let m = s.add_material(Material::LinearElastic(LinearElastic::new(
+        10e6, 0.45, 1000.0,
+    )?));
+    for d in &p.discs {
+        s.add_disc(
+            Vec2::new(d.center[0], d.center[1]),
+            d.radius,
+            m,
+            Vec2::zeros(),
+        )?;
+    }
+    s.add_wall(Vec2::new(0.0, p.box_min[1]), Vec2::new(0.0, 1.0), 0.0)?;
+    let top = s.add_wall(Vec2::new(0.0, p.box_max[1]), Vec2::new(0.0, -1.0), 0.0)?;
+    s.add_wall(Vec2::new(p.box_min[0], 0.0), Vec2::new(1.0, 0.0), 0.0)?;
+    s.add_wall(Vec2::new(p.box_max[0], 0.0), Vec2::new(-1.0, 0.0), 0.0)?;
+    s.walls[top].velocity = Vec2::new(0.0, -2.0);
+    Ok(s)
+}
+
+/// User + system CPU seconds of this process so far.
+fn process_cpu() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
+}
+
+struct Measured {
+    threads: usize,
+    step: f64,
+    cpu: f64,
+    stages: Vec<(Stage, f64)>,
+}
+
+fn measure(count: usize, steps: usize, threads: usize) -> mpmcd::Result<Measured> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| mpmcd::Error::Scene(format!("thread pool of {threads}: {e}")))?;
+    pool.install(|| {
+        let mut s = scene(count)?;
+        for _ in 0..WARM_UP_STEPS {
+            s.step()?;
+        }
+        s.counters = Default::default();
+        let (c0, t0) = (process_cpu(), Instant::now());
+        for _ in 0..steps {
+            s.step()?;
+        }
+        let step = t0.elapsed().as_secs_f64() / steps as f64;
+        let cpu = (process_cpu() - c0) / steps as f64;
+        let stages = Stage::ALL
+            .iter()
+            .filter(|st| s.counters.calls(**st) > 0)
+            .map(|st| (*st, s.counters.seconds(*st) / steps as f64))
+            .collect();
+        Ok(Measured {
+            threads,
+            step,
+            cpu,
+            stages,
+        })
+    })
+}
+
+fn main() -> mpmcd::Result<()> {
+    let mut count = 300usize;
+    let mut steps = 20usize;
+    let mut threads = vec![1usize, 2];
+    let mut out = PathBuf::from("out/thread_scaling");
+    let mut args = std::env::args().skip(1);
+    let usage = || -> ! {
+        eprintln!("usage: thread_scaling [--count N] [--steps N] [--threads 1,2,...] [--out DIR]");
+        std::process::exit(2)
+    };
+    while let Some(a) = args.next() {
+        let v = args.next().unwrap_or_else(|| usage());
+        match a.as_str() {
+            "--count" => count = v.parse().unwrap_or_else(|_| usage()),
+            "--steps" => steps = v.parse().unwrap_or_else(|_| usage()),
+            "--threads" => {
+                threads = v
+                    .split(',')
+                    .map(|t| t.trim().parse().unwrap_or_else(|_| usage()))
+                    .collect()
+            }
+            "--out" => out = PathBuf::from(v),
+            _ => usage(),
+        }
+    }
+    if steps == 0 || threads.is_empty() || threads.contains(&0) {
+        usage();
+    }
+    mpmcd::io::atomic::ensure_dir(&out)?;
+    let mut runs = Vec::new();
+    for &t in &threads {
+        let m = measure(count, steps, t)?;
+        println!(
+            "{t} thread(s): {:.2} ms per step wall, {:.2} ms CPU",
+            m.step * 1e3,
+            m.cpu * 1e3
+        );
+        for (st, sec) in &m.stages {
+            println!(
+                "  {:18} {:8.3} ms  {:5.1}%",
+                st.name(),
+                sec * 1e3,
+                100.0 * sec / m.step
+            );
+        }
+        runs.push(m);
+    }
+    let base = &runs[0];
+    let mut csv = String::from("threads,stage,seconds_per_step,speedup,cpu_seconds_per_step\n");
+    for m in &runs {
+        csv += &format!(
+            "{},step,{:.6e},{:.4},{:.6e}\n",
+            m.threads,
+            m.step,
+            base.step / m.step,
+            m.cpu
+        );
+        for (st, sec) in &m.stages {
+            let b = base
+                .stages
+                .iter()
+                .find(|(s0, _)| s0 == st)
+                .map(|x| x.1)
+                .unwrap_or(f64::NAN);
+            csv += &format!("{},{},{:.6e},{:.4},\n", m.threads, st.name(), sec, b / sec);
+        }
+    }
+    mpmcd::io::atomic::write_atomic(out.join("thread_scaling.csv"), csv.as_bytes())?;
+    println!(
+        "speedup of a step at {} threads: {:.2}",
+        runs.last().unwrap().threads,
+        base.step / runs.last().unwrap().step
+    );
+
+    let mut series = vec![Series::new(
+        "whole step",
+        runs.iter()
+            .map(|m| (m.threads as f64, m.step * 1e3))
+            .collect(),
+        SeriesStyle::LineAndMarkers,
+    )];
+    series.push(Series::new(
+        "ideal 1/n",
+        runs.iter()
+            .map(|m| (m.threads as f64, base.step * 1e3 / m.threads as f64))
+            .collect(),
+        SeriesStyle::Dashed,
+    ));
+    for (st, _) in &base.stages {
+        let pts: Vec<(f64, f64)> = runs
+            .iter()
+            .filter_map(|m| {
+                m.stages
+                    .iter()
+                    .find(|(s, _)| s == st)
+                    .map(|(_, sec)| (m.threads as f64, sec * 1e3))
+            })
+            .filter(|p| p.1 > 0.0)
+            .collect();
+        series.push(Series::new(st.name(), pts, SeriesStyle::LineAndMarkers));
+    }
+    line_plot(
+        out.join("thread_scaling.png"),
+        &format!("Time per step against threads ({count} discs, 6 cells across ⟨d⟩, dt = 5 µs)"),
+        "threads",
+        "wall time per step (ms)",
+        &series,
+        Axes {
+            log_y: true,
+            ..Default::default()
+        },
+    )?;
+    println!("wrote {}", out.join("thread_scaling.csv").display());
+    Ok(())
+}
