@@ -8,7 +8,10 @@
 //! Options: `--quick` (a small grid, about a minute), `--out DIR` (default
 //! `out/accuracy`), `--bin PATH` (the mpmcd binary; default: next to this example's
 //! directory, i.e. `target/release/mpmcd`), `--threads N` (passed to mpmcd, default 2),
-//! `--case NAME` (only this case; repeatable).
+//! `--case NAME` (only this case; repeatable), `--max-cells N` (leave out the resolutions
+//! above N, for a cheaper study: the reference is then the finest one left), `--time wall|cpu` (abscissa of the figures,
+//! default wall), `--replot` (no runs: redraw the figures from `DIR/accuracy.csv`, e.g.
+//! after concatenating the CSVs of studies run case by case).
 //!
 //! Cases:
 //! - `disc_elastic`: `scripts/single_disc.rhai`, E = 10 MPa, ν = 0.45; curve σyy(ε).
@@ -19,7 +22,7 @@
 //! resolution at the smallest time step of the case), both interpolated linearly on a
 //! common uniform abscissa over the range both runs cover (see [`relative_l2`]).
 //!
-//! Writes `accuracy.csv` (case, cells, dt (s), dt/explicit limit, error, wall_s, cpu_s
+//! Writes, after each case, `accuracy.csv` (case, cells, dt (s), dt/explicit limit, error, wall_s, cpu_s
 //! (user + system of the mpmcd process), steps, status), `accuracy.png` (error against
 //! wall time, log-log, one curve per case and resolution along the time steps) and one
 //! `accuracy_<case>.png` per case. Each run's own output stays under `DIR/runs/`.
@@ -119,7 +122,7 @@ struct Case {
 }
 
 struct Run {
-    case: &'static str,
+    case: String,
     cells: f64,
     dt: f64,
     ratio: f64,
@@ -223,7 +226,7 @@ fn run_one(bin: &Path, out: &Path, threads: usize, case: &Case, cells: f64, rati
         case.name, cells, dt, ratio, wall, cpu, steps, status
     );
     Run {
-        case: case.name,
+        case: case.name.to_string(),
         cells,
         dt,
         ratio,
@@ -327,6 +330,9 @@ fn main() {
     let mut out = PathBuf::from("out/accuracy");
     let mut threads = 2usize;
     let mut only = Vec::new();
+    let mut replot = false;
+    let mut max_cells = f64::INFINITY;
+    let mut time = TimeAxis::Wall;
     let exe = std::env::current_exe().expect("path of this executable");
     // target/release/examples/accuracy → target/release/mpmcd
     let mut bin = exe
@@ -353,13 +359,34 @@ fn main() {
                 })
             }
             "--case" => only.push(val("--case")),
+            "--replot" => replot = true,
+            "--max-cells" => {
+                max_cells = val("--max-cells").parse().unwrap_or_else(|_| {
+                    eprintln!("--max-cells: expected a number");
+                    std::process::exit(2)
+                })
+            }
+            "--time" => {
+                time = match val("--time").as_str() {
+                    "wall" => TimeAxis::Wall,
+                    "cpu" => TimeAxis::Cpu,
+                    other => {
+                        eprintln!("--time {other}: allowed wall or cpu");
+                        std::process::exit(2)
+                    }
+                }
+            }
             _ => {
                 eprintln!(
-                    "usage: accuracy [--quick] [--out DIR] [--bin PATH] [--threads N] [--case NAME]..."
+                    "usage: accuracy [--quick] [--out DIR] [--bin PATH] [--threads N] [--case NAME]... [--max-cells N] [--time wall|cpu] [--replot]"
                 );
                 std::process::exit(2)
             }
         }
+    }
+    if replot {
+        write_plots(&read_csv(&out.join("accuracy.csv")), &out, time);
+        return;
     }
     if !bin.exists() {
         eprintln!(
@@ -374,8 +401,16 @@ fn main() {
     for case in cases(quick, &only) {
         let first = runs.len();
         // Finest resolution first at the smallest step: the reference of the case.
-        let mut cells = case.cells.clone();
+        let mut cells: Vec<f64> = case
+            .cells
+            .iter()
+            .copied()
+            .filter(|&c| c <= max_cells)
+            .collect();
         cells.reverse();
+        if cells.is_empty() {
+            continue;
+        }
         for &c in &cells {
             for &r in &case.ratios {
                 runs.push(run_one(&bin, &out, threads, &case, c, r));
@@ -387,11 +422,24 @@ fn main() {
                 r.error = relative_l2(x, y, xr, yr, SAMPLES).unwrap_or(f64::NAN);
             }
         }
+        // After each case, so that an interrupted study keeps what it has measured.
+        write_csv(&runs, &out);
+        write_plots(&runs, &out, time);
+        eprintln!("wrote {}", out.join("accuracy.csv").display());
     }
     eprintln!("all runs: {:.0} s wall", t_all.elapsed().as_secs_f64());
+}
 
+/// Which time the figures put on their abscissa.
+#[derive(Clone, Copy, PartialEq)]
+enum TimeAxis {
+    Wall,
+    Cpu,
+}
+
+fn write_csv(runs: &[Run], out: &Path) {
     let mut csv = String::from("case,cells,dt,dt_over_explicit,error,wall_s,cpu_s,steps,status\n");
-    for r in &runs {
+    for r in runs {
         csv += &format!(
             "{},{},{:e},{},{:.6e},{:.3},{:.3},{},{}\n",
             r.case, r.cells, r.dt, r.ratio, r.error, r.wall, r.cpu, r.steps, r.status
@@ -399,20 +447,58 @@ fn main() {
     }
     mpmcd::io::atomic::write_atomic(out.join("accuracy.csv"), csv.as_bytes())
         .expect("write accuracy.csv");
+}
 
+/// Runs back from an accuracy.csv (without their curves), to redraw the figures.
+fn read_csv(path: &Path) -> Vec<Run> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
+        eprintln!("{}: {e}", path.display());
+        std::process::exit(2)
+    });
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty() && !l.starts_with("case,"))
+        .map(|l| {
+            let f: Vec<&str> = l.splitn(9, ',').collect();
+            let num = |i: usize| f.get(i).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
+            Run {
+                case: f[0].to_string(),
+                cells: num(1),
+                dt: num(2),
+                ratio: num(3),
+                error: num(4),
+                wall: num(5),
+                cpu: num(6),
+                steps: num(7) as usize,
+                status: f.get(8).unwrap_or(&"").to_string(),
+                curve: None,
+            }
+        })
+        .collect()
+}
+
+fn write_plots(runs: &[Run], out: &Path, time: TimeAxis) {
+    let t = |r: &Run| {
+        if time == TimeAxis::Wall {
+            r.wall
+        } else {
+            r.cpu
+        }
+    };
     let series_of = |case: Option<&str>| -> Vec<Series> {
         let mut s = Vec::new();
         let mut keys: Vec<(&str, f64)> = runs
             .iter()
             .filter(|r| case.is_none_or(|c| c == r.case))
-            .map(|r| (r.case, r.cells))
+            .map(|r| (r.case.as_str(), r.cells))
             .collect();
         keys.dedup();
         for (c, cells) in keys {
+            // The reference itself (error 0) has no place on a log axis.
             let pts: Vec<(f64, f64)> = runs
                 .iter()
                 .filter(|r| r.case == c && r.cells == cells && r.error > 0.0)
-                .map(|r| (r.wall, r.error))
+                .map(|r| (t(r), r.error))
                 .collect();
             if !pts.is_empty() {
                 let label = if case.is_some() {
@@ -430,35 +516,43 @@ fn main() {
         log_y: true,
         ..Default::default()
     };
-    let title = "Error against wall time (along each curve: dt from 1× to 100× the explicit limit)";
+    let x_label = if time == TimeAxis::Wall {
+        "wall time per run (s)"
+    } else {
+        "CPU time per run, user + system (s)"
+    };
+    let y_label = "relative L2 error against the finest run";
+    let what = if time == TimeAxis::Wall {
+        "wall"
+    } else {
+        "CPU"
+    };
     if let Err(e) = line_plot(
         out.join("accuracy.png"),
-        title,
-        "wall time per run (s)",
-        "relative L2 error against the finest run",
+        &format!(
+            "Error against {what} time (each curve: dt from 100× down to 1× the explicit limit)"
+        ),
+        x_label,
+        y_label,
         &series_of(None),
         axes,
     ) {
         eprintln!("accuracy.png: {e}");
     }
-    let names: Vec<&str> = {
-        let mut v: Vec<&str> = runs.iter().map(|r| r.case).collect();
-        v.dedup();
-        v
-    };
+    let mut names: Vec<&str> = runs.iter().map(|r| r.case.as_str()).collect();
+    names.dedup();
     for c in names {
         if let Err(e) = line_plot(
             out.join(format!("accuracy_{c}.png")),
-            &format!("{c}: error against wall time (dt from small to 100× explicit)"),
-            "wall time per run (s)",
-            "relative L2 error against the finest run",
+            &format!("{c}: error against {what} time (dt from 100× down to 1× explicit)"),
+            x_label,
+            y_label,
             &series_of(Some(c)),
             axes,
         ) {
             eprintln!("accuracy_{c}.png: {e}");
         }
     }
-    eprintln!("wrote {}", out.join("accuracy.csv").display());
 }
 
 #[cfg(test)]

@@ -7,8 +7,8 @@
 //!
 //! Writes `thread_scaling.csv` (threads, stage, seconds per step (wall), speedup against
 //! 1 thread, and for the whole step the process CPU seconds per step) and
-//! `thread_scaling.png` (milliseconds per step against threads, per stage and whole step,
-//! with the ideal 1/n line). Default output directory: `out/thread_scaling`.
+//! `thread_scaling.png` (speedup against threads, whole step and each stage above 1% of
+//! it, with the ideal line). Default output directory: `out/thread_scaling`.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -177,41 +177,49 @@ fn main() -> mpmcd::Result<()> {
         base.step / runs.last().unwrap().step
     );
 
-    let mut series = vec![Series::new(
-        "whole step",
-        runs.iter()
-            .map(|m| (m.threads as f64, m.step * 1e3))
-            .collect(),
-        SeriesStyle::LineAndMarkers,
-    )];
-    series.push(Series::new(
-        "ideal 1/n",
-        runs.iter()
-            .map(|m| (m.threads as f64, base.step * 1e3 / m.threads as f64))
-            .collect(),
-        SeriesStyle::Dashed,
-    ));
-    for (st, _) in &base.stages {
+    // Speedup t(1)/t(n) of the whole step and of each stage that takes at least 1% of it.
+    let nmax = runs.iter().map(|m| m.threads).max().unwrap_or(1) as f64;
+    let mut series = vec![
+        Series::new(
+            "whole step",
+            runs.iter()
+                .map(|m| (m.threads as f64, base.step / m.step))
+                .collect(),
+            SeriesStyle::LineAndMarkers,
+        ),
+        Series::new("ideal", vec![(1.0, 1.0), (nmax, nmax)], SeriesStyle::Dashed),
+    ];
+    for (st, sec1) in &base.stages {
+        if *sec1 < 0.01 * base.step {
+            continue;
+        }
         let pts: Vec<(f64, f64)> = runs
             .iter()
             .filter_map(|m| {
                 m.stages
                     .iter()
                     .find(|(s, _)| s == st)
-                    .map(|(_, sec)| (m.threads as f64, sec * 1e3))
+                    .map(|(_, sec)| (m.threads as f64, sec1 / sec))
             })
-            .filter(|p| p.1 > 0.0)
             .collect();
-        series.push(Series::new(st.name(), pts, SeriesStyle::LineAndMarkers));
+        series.push(Series::new(
+            format!(
+                "{} ({:.0}% of a 1-thread step)",
+                st.name(),
+                100.0 * sec1 / base.step
+            ),
+            pts,
+            SeriesStyle::LineAndMarkers,
+        ));
     }
     line_plot(
         out.join("thread_scaling.png"),
-        &format!("Time per step against threads ({count} discs, 6 cells across ⟨d⟩, dt = 5 µs)"),
+        &format!("Speedup of a step ({count} discs, 6 cells across ⟨d⟩, dt = 5 µs)"),
         "threads",
-        "wall time per step (ms)",
+        "speedup t(1 thread) / t(n threads)",
         &series,
         Axes {
-            log_y: true,
+            y_range: Some((0.0, nmax + 0.5)),
             ..Default::default()
         },
     )?;
