@@ -5,6 +5,7 @@
 //!
 //!   cargo build --release && cargo run --release --example accuracy -- [--quick] [--out DIR]
 //!
+//! Run it from the repository root (it runs `scripts/*.rhai` by relative path).
 //! Options: `--quick` (a small grid, about a minute), `--out DIR` (default
 //! `out/accuracy`), `--bin PATH` (the mpmcd binary; default: next to this example's
 //! directory, i.e. `target/release/mpmcd`), `--threads N` (passed to mpmcd, default 2),
