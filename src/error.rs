@@ -42,14 +42,38 @@ pub enum Error {
         residual: f64,
         tolerance: f64,
     },
-    /// A NaN or infinity appeared; the run stops with the place named.
-    #[error("step {step}, stage {stage}: non-finite {field} at body {body}, point {point}")]
+    /// A NaN or infinity appeared; the place is named: the stage after which the guard
+    /// found it, the body, and the material point or grid node (`location`).
+    #[error("step {step}, stage {stage}: non-finite {field} at body {body}, {location}")]
     NonFinite {
         step: u64,
         stage: String,
         field: String,
         body: usize,
+        /// `point N` or `node [i, j]`.
+        location: String,
+    },
+    /// A material point's volume V_p = det(I + ∇Δu)·V_p (Eq. 4) became zero or negative:
+    /// the step inverted the material there.
+    #[error("step {step}: volume of body {body}, point {point} became {volume:e} m² (must stay positive)")]
+    NonPositiveVolume {
+        step: u64,
+        body: usize,
         point: usize,
+        volume: f64,
+    },
+    /// A step failed and halving the time step down to its floor did not help; the scene
+    /// is left at the state before the step (the last good state).
+    #[error("step {step} at t = {time:e} s could not be completed with dt = {dt:e} s after {retries} retries (dt_min = {dt_min:e} s): {reason}")]
+    StepFailed {
+        step: u64,
+        /// Time at the start of the failed step (s).
+        time: f64,
+        /// Step size of the last attempt (s).
+        dt: f64,
+        dt_min: f64,
+        retries: usize,
+        reason: Box<Error>,
     },
     /// A callback (wall motion, measure, script function) failed.
     #[error("{0}")]
@@ -73,6 +97,19 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    /// Whether a smaller time step may cure this failure of a step (no convergence,
+    /// a non-finite value, an inverted point, a matrix that lost positive definiteness:
+    /// all shrink with h since M̂ = M + θ²h²K → M).
+    pub fn is_step_failure(&self) -> bool {
+        matches!(
+            self,
+            Error::NotConverged { .. }
+                | Error::NonFinite { .. }
+                | Error::NonPositiveVolume { .. }
+                | Error::Factorization { .. }
+        )
+    }
+
     /// Shorthand for an out-of-range parameter.
     pub fn range(name: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
         Error::OutOfRange {

@@ -30,7 +30,32 @@ pub struct SolverSettings {
     pub contact: ContactSettings,
     /// Material points per cell and direction at generation (2 → 2×2, the paper's).
     pub points_per_cell: usize,
+    /// Floor of the adaptive time step (s): a step that fails (Newton or NLGS not
+    /// converged, a non-finite value, a point volume ≤ 0) is retried from the state before
+    /// it with h/2, down to this. `None`: dt/1024 (ten halvings).
+    #[serde(default)]
+    pub dt_min: Option<f64>,
+    /// After this many consecutive steps accepted without a retry, a reduced step grows
+    /// by ×1.5, up to `dt` again.
+    #[serde(default = "default_dt_grow_after")]
+    pub dt_grow_after: usize,
 }
+
+fn default_dt_grow_after() -> usize {
+    10
+}
+
+/// Factor by which a reduced time step grows back after `dt_grow_after` easy steps: slow
+/// enough that a step that just failed at h is not tried again at h right away (1.5² > 2
+/// takes two growths to exceed the failed size).
+pub const DT_GROWTH: f64 = 1.5;
+/// Fewest cells across a body that [`Scene::check`] accepts without a warning.
+pub const MIN_CELLS_ACROSS: f64 = 4.0;
+/// Most cells a point or wall may travel in one step before [`Scene::check`] warns.
+pub const MAX_CELLS_PER_STEP: f64 = 1.0;
+
+/// Number of halvings that the default `dt_min` = dt/1024 allows.
+pub const DEFAULT_HALVINGS: i32 = 10;
 
 impl Default for SolverSettings {
     fn default() -> Self {
@@ -43,14 +68,35 @@ impl Default for SolverSettings {
             newton_max_iterations: 25,
             contact: ContactSettings::default(),
             points_per_cell: 2,
+            dt_min: None,
+            dt_grow_after: default_dt_grow_after(),
         }
     }
 }
 
 impl SolverSettings {
+    /// The floor of the adaptive time step (s): `dt_min`, or dt/1024 when unset.
+    pub fn dt_floor(&self) -> f64 {
+        self.dt_min
+            .unwrap_or(self.dt * 0.5f64.powi(DEFAULT_HALVINGS))
+            .min(self.dt)
+    }
+
     /// Checks every setting's range.
     pub fn validate(&self) -> Result<()> {
         check_range("dt", self.dt, Some((0.0, false)), None, "s")?;
+        if let Some(m) = self.dt_min {
+            check_range(
+                "dt_min",
+                m,
+                Some((0.0, false)),
+                Some((self.dt, true)),
+                "s (up to dt)",
+            )?;
+        }
+        if self.dt_grow_after == 0 {
+            return Err(Error::range("dt_grow_after", 0, "allowed 1 or more steps"));
+        }
         check_range(
             "theta",
             self.theta,
@@ -247,6 +293,10 @@ pub struct StepReport {
     /// Sum of NLGS iterations over the Newton iterations.
     pub contact_iterations: usize,
     pub wall_seconds: f64,
+    /// Step size of this step (s), after any retries.
+    pub dt: f64,
+    /// Attempts of this step that failed and were retried with a halved dt.
+    pub retries: usize,
 }
 
 /// A complete simulation state.
@@ -274,6 +324,16 @@ pub struct Scene {
     /// first solve (the sequence whose last entry is `last.newton_residual`); empty for a
     /// linear step. For convergence studies and tests.
     pub newton_history: Vec<f64>,
+    /// Step size the next step will try (s): `settings.dt`, or less after failed steps
+    /// (adaptive time stepping, see `SolverSettings::dt_min`).
+    pub current_dt: f64,
+    /// Failed attempts retried with a smaller step, over the whole run.
+    pub retries_total: u64,
+    /// Consecutive steps accepted without a retry (for growing `current_dt` back).
+    pub(crate) easy_steps: usize,
+    /// `settings.dt` when `current_dt` was last set from it: a changed `settings.dt`
+    /// (a script or test changing the step) resets `current_dt`.
+    pub(crate) user_dt: f64,
     pub(crate) solvers: Vec<BodySolver>,
     pub(crate) warm: HashMap<(i64, usize, [i64; 2]), [f64; 2]>,
 }
@@ -300,6 +360,10 @@ impl Scene {
             contacts: Vec::new(),
             contact_failures: 0,
             newton_history: Vec::new(),
+            current_dt: settings.dt,
+            retries_total: 0,
+            easy_steps: 0,
+            user_dt: settings.dt,
             solvers: Vec::new(),
             warm: HashMap::new(),
         })
@@ -393,9 +457,9 @@ impl Scene {
         }
     }
 
-    pub(crate) fn step_params(&self) -> StepParams {
+    pub(crate) fn step_params(&self, dt: f64) -> StepParams {
         StepParams {
-            dt: self.settings.dt,
+            dt,
             theta: self.settings.theta,
             flip: self.settings.flip,
             kinematics: self.settings.kinematics,
@@ -433,6 +497,62 @@ impl Scene {
     /// The explicit stability limit cell/c_p (s), for comparison with the implicit dt.
     pub fn explicit_limit(&self) -> f64 {
         self.grid.cell / self.max_wave_speed().max(1e-300)
+    }
+
+    /// Checks the scene before stepping; returns one warning per problem found (empty when
+    /// none). The run goes on: these are accuracy warnings, not errors.
+    ///
+    /// - Resolution: a body less than [`MIN_CELLS_ACROSS`] cells across (diameter of the
+    ///   disc of its area) is coarser than the cubic B-spline stencil, which spans 4 cells:
+    ///   no node of such a body sees a full support of its own points, so its stiffness,
+    ///   its boundary and the node-based contact gaps are all set by partly filled cells.
+    /// - Speed: points or walls moving more than [`MAX_CELLS_PER_STEP`] cell in one step of
+    ///   `dt` (fastest body point or wall). The step is linearised on the grid and
+    ///   contact gaps of the start of the step: the candidates within 0.1 cell plus two
+    ///   steps of approach are found, but a point that crosses a cell ends in a different
+    ///   stencil and the Signorini condition is imposed with a stale normal and gap.
+    pub fn check(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        let cell = self.grid.cell;
+        let smallest = self
+            .bodies
+            .iter()
+            .map(|b| {
+                let a: f64 = b.points.volume0.iter().sum();
+                (b.id, 2.0 * (a / std::f64::consts::PI).sqrt())
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((id, d)) = smallest {
+            if d / cell < MIN_CELLS_ACROSS {
+                w.push(format!(
+                    "body {id} is {:.1} cells across (diameter {d:e} m, cell {cell:e} m):                      below {MIN_CELLS_ACROSS} cells its stiffness and contacts are not                      resolved; use cell ≤ {:e} m",
+                    d / cell,
+                    d / MIN_CELLS_ACROSS
+                ));
+            }
+        }
+        let v_points = self
+            .bodies
+            .iter()
+            .flat_map(|b| b.points.velocity.iter())
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        let v_walls = self
+            .walls
+            .iter()
+            .map(|w| w.velocity.norm())
+            .fold(0.0, f64::max);
+        let v = v_points.max(v_walls);
+        let dt = self.settings.dt;
+        if v * dt > MAX_CELLS_PER_STEP * cell {
+            w.push(format!(
+                "at {v:e} m/s (fastest {}) a step of dt = {dt:e} s moves {:.2} cells;                  contact and transfer follow at most {MAX_CELLS_PER_STEP} cell per step:                  use dt ≤ {:e} s",
+                if v_walls >= v_points { "wall" } else { "point" },
+                v * dt / cell,
+                MAX_CELLS_PER_STEP * cell / v
+            ));
+        }
+        w
     }
 
     /// Total linear momentum (kg·m/s per m).

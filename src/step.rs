@@ -2,15 +2,22 @@
 //! Reads like the method: wall motion, particle→grid, contact detection, then Newton
 //! iterations of {material, factorise, free velocity, Delassus, contact solve}, and
 //! grid→particle. Each stage is timed in the scene's counters.
+//!
+//! Safeguards: every stage boundary is checked for NaN/inf (the error names step, stage,
+//! body and point or node), and a step that fails (Newton or NLGS not converged, a
+//! non-finite value, a point volume ≤ 0, a matrix no longer positive definite) is retried
+//! from the state before it with half the step, down to `SolverSettings::dt_floor`; the
+//! step grows back by ×1.5 after `dt_grow_after` easy steps.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::body::Body;
 use crate::contact::{delassus, detect, nlgs, Contact, ContactReport, Partner};
 use crate::error::{Error, Result};
 use crate::math::Vec2;
-use crate::scene::{Scene, Stage, StepReport};
+use crate::scene::{Scene, Stage, StepReport, DT_GROWTH};
 
 macro_rules! timed {
     ($scene:expr, $stage:expr, $body:expr) => {{
@@ -22,19 +29,31 @@ macro_rules! timed {
 }
 
 impl Scene {
-    /// Advances the scene by one step of `settings.dt`.
+    /// Advances the scene by one step of `current_dt` (normally `settings.dt`), retrying
+    /// with smaller steps when the step fails (see the module docs). On an error the
+    /// scene is left as it was before the step: the last good state.
     pub fn step(&mut self) -> Result<StepReport> {
         let start = Instant::now();
-        let plan = self.plan();
-        let p = self.step_params();
-        let cell = self.grid.cell;
+        if self.settings.dt != self.user_dt || !(self.current_dt > 0.0) {
+            self.current_dt = self.settings.dt;
+            self.user_dt = self.settings.dt;
+            self.easy_steps = 0;
+        }
+        let mut dt = self.current_dt.min(self.settings.dt);
+        let floor = self.settings.dt_floor();
         let step = self.step_count;
         if self.bodies.is_empty() {
-            self.time += p.dt;
+            self.time += dt;
             self.step_count += 1;
-            return Ok(StepReport::default());
+            self.last = StepReport {
+                dt,
+                ..Default::default()
+            };
+            return Ok(self.last);
         }
-
+        let plan = self.plan();
+        // Wall velocity laws are evaluated once, at the start of the step; a retried
+        // attempt reuses them (a law may keep state, e.g. a force controller).
         if plan.walls {
             let time = self.time;
             timed!(self, Stage::WallMotion, {
@@ -43,6 +62,94 @@ impl Scene {
                 }
             });
         }
+        // The attempt changes only the bodies before it is accepted.
+        let saved: Vec<Body> = self.bodies.clone();
+        let mut retries = 0usize;
+        let (mut report, contacts) = loop {
+            let reason = match self.attempt(dt) {
+                Ok((r, c)) if r.contact.converged || dt <= floor => break (r, c),
+                Ok((r, _)) => Error::NotConverged {
+                    step,
+                    solver: "NLGS".into(),
+                    iterations: r.contact.iterations,
+                    residual: r.contact.residual,
+                    tolerance: self.settings.contact.tolerance,
+                },
+                Err(e) if e.is_step_failure() => e,
+                Err(e) => {
+                    self.bodies = saved;
+                    return Err(e);
+                }
+            };
+            self.bodies.clone_from(&saved);
+            if dt <= floor {
+                self.current_dt = dt;
+                self.easy_steps = 0;
+                return Err(Error::StepFailed {
+                    step,
+                    time: self.time,
+                    dt,
+                    dt_min: floor,
+                    retries,
+                    reason: Box::new(reason),
+                });
+            }
+            dt = (0.5 * dt).max(floor);
+            retries += 1;
+            self.retries_total += 1;
+        };
+        // Step size control: keep a reduced step until `dt_grow_after` easy steps.
+        if retries > 0 {
+            self.current_dt = dt;
+            self.easy_steps = 0;
+        } else {
+            self.easy_steps += 1;
+            if self.easy_steps >= self.settings.dt_grow_after && dt < self.settings.dt {
+                self.current_dt = (DT_GROWTH * dt).min(self.settings.dt);
+                self.easy_steps = 0;
+            }
+        }
+        if !report.contact.converged {
+            self.contact_failures += 1;
+        }
+
+        // Accept: wall reactions, the force the bodies exert on a wall is −Σ impulses / h.
+        for w in self.walls.iter_mut() {
+            w.force = Vec2::zeros();
+        }
+        for c in &contacts {
+            if let Partner::Wall { wall } = c.a {
+                let imp = c.impulse[0] * c.normal + c.impulse[1] * c.tangent();
+                self.walls[wall].force -= imp / dt;
+            }
+        }
+        for w in self.walls.iter_mut() {
+            w.advance(dt);
+        }
+        self.warm.clear();
+        for c in &contacts {
+            if c.impulse[0] > 0.0 {
+                self.warm.insert(c.key(), c.impulse);
+            }
+        }
+        self.contacts = contacts;
+        self.time += dt;
+        self.step_count += 1;
+        report.dt = dt;
+        report.retries = retries;
+        report.wall_seconds = start.elapsed().as_secs_f64();
+        self.last = report;
+        Ok(report)
+    }
+
+    /// One attempt at a step of `dt` from the current state: changes the bodies (grid to
+    /// particle) and nothing else; returns the report and the contacts with their
+    /// impulses for the caller to accept.
+    fn attempt(&mut self, dt: f64) -> Result<(StepReport, Vec<Contact>)> {
+        let plan = self.plan();
+        let p = self.step_params(dt);
+        let cell = self.grid.cell;
+        let step = self.step_count;
 
         let gravity = if plan.gravity {
             self.gravity
@@ -55,6 +162,19 @@ impl Scene {
                 .zip(self.bodies.par_iter())
                 .for_each(|(s, b)| s.particle_to_grid(b, cell, gravity));
         });
+        for (bi, s) in self.solvers.iter().enumerate() {
+            if let Some(i) =
+                (0..s.nodes.len()).find(|&i| !(s.mass[i].is_finite() && finite(&s.v_n[i])))
+            {
+                return Err(non_finite(
+                    step,
+                    Stage::ParticleToGrid,
+                    "nodal mass or velocity",
+                    bi,
+                    format!("node {:?}", s.nodes[i]),
+                ));
+            }
+        }
 
         let mut contacts: Vec<Contact> = Vec::new();
         if plan.walls || plan.body_contact {
@@ -118,6 +238,25 @@ impl Scene {
                     .map(|((s, b), vb)| s.residual(b, &materials[b.material], vb, &p))
                     .collect()
             });
+            for (bi, rb) in res.iter().enumerate() {
+                if rb.iter().any(|x| !x.is_finite()) {
+                    let s = &self.solvers[bi];
+                    let location = match s.trial.iter().position(|t| !t.stress.is_finite()) {
+                        Some(q) => format!("point {q}"),
+                        None => {
+                            let i = rb.iter().position(|x| !x.is_finite()).unwrap_or(0) / 2;
+                            format!("node {:?}", s.nodes[i])
+                        }
+                    };
+                    return Err(non_finite(
+                        step,
+                        Stage::Material,
+                        "stress or residual",
+                        bi,
+                        location,
+                    ));
+                }
+            }
             if k > 0 {
                 // Linear step: the first solve was exact; this pass only set the final stresses.
                 if !plan.newton {
@@ -174,7 +313,7 @@ impl Scene {
                     })
                     .collect()
             });
-            check_finite(&v_free, step, "free velocity")?;
+            check_finite(&v_free, &self.solvers, step, Stage::FreeVelocity)?;
             if contacts.is_empty() {
                 v = v_free;
             } else {
@@ -198,6 +337,19 @@ impl Scene {
                         vb
                     })
                     .collect();
+                if let Some(c) = contacts
+                    .iter()
+                    .find(|c| !(c.impulse[0].is_finite() && c.impulse[1].is_finite()))
+                {
+                    return Err(non_finite(
+                        step,
+                        Stage::ContactSolve,
+                        "contact impulse",
+                        c.b,
+                        format!("node {:?}", c.node),
+                    ));
+                }
+                check_finite(&v, &self.solvers, step, Stage::ContactSolve)?;
                 if plan.newton {
                     hr = ops
                         .iter()
@@ -209,9 +361,6 @@ impl Scene {
             k += 1;
             report.newton_iterations = k;
         }
-        if !contact_report.converged {
-            self.contact_failures += 1;
-        }
         report.contact = contact_report;
 
         timed!(self, Stage::GridToParticle, {
@@ -222,60 +371,82 @@ impl Scene {
                 .for_each(|((s, b), vb)| s.grid_to_particle(b, vb, &p, cell));
         });
         for (bi, b) in self.bodies.iter().enumerate() {
-            for (pi, x) in b.points.position.iter().enumerate() {
-                if !(x.x.is_finite() && x.y.is_finite() && b.points.state[pi].stress.is_finite()) {
-                    return Err(Error::NonFinite {
+            let pts = &b.points;
+            for q in 0..pts.len() {
+                let bad = if !finite(&pts.position[q]) {
+                    Some("position")
+                } else if !finite(&pts.velocity[q]) {
+                    Some("velocity")
+                } else if !pts.state[q].stress.is_finite() {
+                    Some("stress")
+                } else if !pts.volume[q].is_finite() {
+                    Some("volume")
+                } else {
+                    None
+                };
+                if let Some(field) = bad {
+                    return Err(non_finite(
                         step,
-                        stage: Stage::GridToParticle.name().into(),
-                        field: "position or stress".into(),
+                        Stage::GridToParticle,
+                        field,
+                        bi,
+                        format!("point {q}"),
+                    ));
+                }
+                if pts.volume[q] <= 0.0 {
+                    return Err(Error::NonPositiveVolume {
+                        step,
                         body: bi,
-                        point: pi,
+                        point: q,
+                        volume: pts.volume[q],
                     });
                 }
             }
-        }
-
-        // Wall reactions: the force the bodies exert on a wall is −Σ impulses / h.
-        for w in self.walls.iter_mut() {
-            w.force = Vec2::zeros();
-        }
-        for c in &contacts {
-            if let Partner::Wall { wall } = c.a {
-                let imp = c.impulse[0] * c.normal + c.impulse[1] * c.tangent();
-                self.walls[wall].force -= imp / p.dt;
+            if let Some(m) = b.surface.iter().position(|x| !finite(x)) {
+                return Err(non_finite(
+                    step,
+                    Stage::GridToParticle,
+                    "boundary marker position",
+                    bi,
+                    format!("marker {m}"),
+                ));
             }
         }
-        for w in self.walls.iter_mut() {
-            w.advance(p.dt);
-        }
-        self.warm.clear();
-        for c in &contacts {
-            if c.impulse[0] > 0.0 {
-                self.warm.insert(c.key(), c.impulse);
-            }
-        }
-        self.contacts = contacts;
-        self.time += p.dt;
-        self.step_count += 1;
-        report.wall_seconds = start.elapsed().as_secs_f64();
-        self.last = report;
-        Ok(report)
+        Ok((report, contacts))
     }
 }
 
-fn check_finite(v: &[Vec<Vec2>], step: u64, stage: &str) -> Result<()> {
+#[inline]
+fn finite(v: &Vec2) -> bool {
+    v.x.is_finite() && v.y.is_finite()
+}
+
+fn non_finite(step: u64, stage: Stage, field: &str, body: usize, location: String) -> Error {
+    Error::NonFinite {
+        step,
+        stage: stage.name().into(),
+        field: field.into(),
+        body,
+        location,
+    }
+}
+
+/// Guard on nodal velocities after a stage.
+fn check_finite(
+    v: &[Vec<Vec2>],
+    solvers: &[crate::implicit::BodySolver],
+    step: u64,
+    stage: Stage,
+) -> Result<()> {
     for (b, vb) in v.iter().enumerate() {
-        if let Some(i) = vb
-            .iter()
-            .position(|x| !(x.x.is_finite() && x.y.is_finite()))
-        {
-            return Err(Error::NonFinite {
+        if let Some(i) = vb.iter().position(|x| !finite(x)) {
+            return Err(non_finite(
                 step,
-                stage: stage.into(),
-                field: "nodal velocity".into(),
-                body: b,
-                point: i,
-            });
+                stage,
+                "nodal velocity",
+                b,
+                format!("node {:?}", solvers[b].nodes[i]),
+            ));
         }
     }
     Ok(())
