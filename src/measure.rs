@@ -210,7 +210,11 @@ pub fn body_contact_force(scene: &Scene) -> f64 {
         .iter()
         .filter(|c| matches!(c.a, crate::contact::Partner::Body { .. }))
         .fold(0.0, |f, c| f + c.impulse[0])
-        / scene.settings.dt
+        / if scene.last.dt > 0.0 {
+            scene.last.dt
+        } else {
+            scene.settings.dt
+        }
 }
 
 /// Gap between the boundaries of two bodies (m): the smallest signed distance of a

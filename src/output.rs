@@ -87,7 +87,14 @@ impl Output {
 
     /// Appends one history row: the base columns from the scene's last step, then `values`.
     pub fn record(&mut self, scene: &Scene, values: Vec<(String, f64)>) -> Result<()> {
-        let mut row = Row::new(scene.step_count, scene.time, scene.settings.dt);
+        // The size of the step just taken (adaptive stepping may have reduced it).
+        let dt = if scene.last.dt > 0.0 {
+            scene.last.dt
+        } else {
+            scene.current_dt
+        };
+        let mut row = Row::new(scene.step_count, scene.time, dt);
+        row.retries = scene.last.retries;
         row.newton_iters = scene.last.newton_iterations;
         row.contact_iters = scene.last.contact_iterations;
         row.wall_s = self.started.elapsed().as_secs_f64();
@@ -214,7 +221,12 @@ pub fn contact_frame(scene: &Scene) -> ContactFrame {
         time: scene.time,
         ..Default::default()
     };
-    let h = scene.settings.dt;
+    // Impulses of the last step over that step's size.
+    let h = if scene.last.dt > 0.0 {
+        scene.last.dt
+    } else {
+        scene.settings.dt
+    };
     for c in scene.contacts.iter().filter(|c| c.impulse[0] > 0.0) {
         let x = scene.grid.node_position(c.node);
         f.position.push([x.x, x.y]);

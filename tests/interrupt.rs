@@ -90,6 +90,7 @@ fn ctrl_c_stops_the_run_and_keeps_the_output_readable() {
             "step",
             "time",
             "dt",
+            "retries",
             "newton_iters",
             "contact_iters",
             "wall_s",

@@ -1,6 +1,7 @@
 //! `history.csv`: one row per recorded step.
 //!
-//! Columns: always [`BASE_COLUMNS`] (`step,time,dt,newton_iters,contact_iters,wall_s`),
+//! Columns: always [`BASE_COLUMNS`]
+//! (`step,time,dt,retries,newton_iters,contact_iters,wall_s`),
 //! then the script's own columns (SI units) in the order of the first row.
 //!
 //! Column rules (deterministic, whatever the flush timing):
@@ -27,10 +28,11 @@ use super::fmt_f64;
 use crate::error::{Error, Result};
 
 /// The leading columns of every `history.csv`.
-pub const BASE_COLUMNS: [&str; 6] = [
+pub const BASE_COLUMNS: [&str; 7] = [
     "step",
     "time",
     "dt",
+    "retries",
     "newton_iters",
     "contact_iters",
     "wall_s",
@@ -43,8 +45,10 @@ pub struct Row {
     pub step: u64,
     /// Time at the end of the step (s).
     pub time: f64,
-    /// Step size (s).
+    /// Step size (s): that of the step that ended at `time`, after any retries.
     pub dt: f64,
+    /// Attempts of that step that failed and were retried with dt/2 (adaptive stepping).
+    pub retries: usize,
     /// Newton iterations of the step.
     pub newton_iters: usize,
     /// Contact solver iterations of the step (all Newton iterations together).
@@ -78,6 +82,7 @@ impl Row {
             "step" => Some(self.step as f64),
             "time" => Some(self.time),
             "dt" => Some(self.dt),
+            "retries" => Some(self.retries as f64),
             "newton_iters" => Some(self.newton_iters as f64),
             "contact_iters" => Some(self.contact_iters as f64),
             "wall_s" => Some(self.wall_s),
@@ -213,9 +218,10 @@ impl History {
                 step: int(0)?,
                 time: float(1)?,
                 dt: float(2)?,
-                newton_iters: int(3)? as usize,
-                contact_iters: int(4)? as usize,
-                wall_s: float(5)?,
+                retries: int(3)? as usize,
+                newton_iters: int(4)? as usize,
+                contact_iters: int(5)? as usize,
+                wall_s: float(6)?,
                 values: Vec::new(),
             };
             for k in BASE_COLUMNS.len()..names.len() {
@@ -278,10 +284,11 @@ impl History {
         use std::fmt::Write;
         let _ = write!(
             self.body,
-            "{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{}",
             row.step,
             fmt_f64(row.time),
             fmt_f64(row.dt),
+            row.retries,
             row.newton_iters,
             row.contact_iters,
             fmt_f64(row.wall_s)
@@ -392,6 +399,7 @@ mod tests {
             step,
             time: step as f64 * 1.0e-5,
             dt: 1.0e-5,
+            retries: 0,
             newton_iters: 3,
             contact_iters: 17,
             wall_s: 0.1 + step as f64 * 0.01,
@@ -421,9 +429,9 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "step,time,dt,newton_iters,contact_iters,wall_s,stress_yy,strain_yy"
+            "step,time,dt,retries,newton_iters,contact_iters,wall_s,stress_yy,strain_yy"
         );
-        assert_eq!(lines[1], "0,0,1e-5,3,17,0.1,0.30000000000000004,-1e-7");
+        assert_eq!(lines[1], "0,0,1e-5,0,3,17,0.1,0.30000000000000004,-1e-7");
         assert!(lines[2].ends_with(",,0.0025"), "{}", lines[2]);
         assert!(lines[3].ends_with(",400000,NaN"), "{}", lines[3]);
 
@@ -459,7 +467,7 @@ mod tests {
         let msg = err.to_string();
         assert!(msg.contains("`coordination`"), "{msg}");
         assert!(
-            msg.contains("step,time,dt,newton_iters,contact_iters,wall_s,stress"),
+            msg.contains("step,time,dt,retries,newton_iters,contact_iters,wall_s,stress"),
             "{msg}"
         );
         // The rejected row left no trace.
@@ -492,7 +500,7 @@ mod tests {
         h.flush().unwrap();
         assert_eq!(
             std::fs::read_to_string(&p).unwrap(),
-            "step,time,dt,newton_iters,contact_iters,wall_s\n"
+            "step,time,dt,retries,newton_iters,contact_iters,wall_s\n"
         );
         assert!(History::load(&p).unwrap().is_empty());
 
@@ -517,14 +525,14 @@ mod tests {
         assert!(History::load(&p).is_err());
         std::fs::write(
             &p,
-            "step,time,dt,newton_iters,contact_iters,wall_s,a\n1,2,3\n",
+            "step,time,dt,retries,newton_iters,contact_iters,wall_s,a\n1,2,3\n",
         )
         .unwrap();
         let err = History::load(&p).unwrap_err().to_string();
         assert!(err.contains(":2:"), "{err}");
         std::fs::write(
             &p,
-            "step,time,dt,newton_iters,contact_iters,wall_s\n1,x,3,4,5,6\n",
+            "step,time,dt,retries,newton_iters,contact_iters,wall_s\n1,x,3,0,4,5,6\n",
         )
         .unwrap();
         assert!(History::load(&p).is_err());

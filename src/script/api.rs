@@ -43,6 +43,8 @@ const VON_MISES_KEYS: &[&str] = &["young", "poisson", "density", "yield_stress",
 const SCENE_KEYS: &[&str] = &[
     "cell",
     "dt",
+    "dt_min",
+    "dt_grow_after",
     "theta",
     "flip",
     "kinematics",
@@ -185,6 +187,11 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
         newton_max_iterations: usize_or(map, "newton_max_iterations", d.newton_max_iterations)?,
         contact: d.contact,
         points_per_cell: usize_or(map, "points_per_cell", d.points_per_cell)?,
+        dt_min: match map.get("dt_min") {
+            Some(v) => Some(as_f64(v, "dt_min")?),
+            None => d.dt_min,
+        },
+        dt_grow_after: usize_or(map, "dt_grow_after", d.dt_grow_after)?,
     };
     s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
@@ -265,6 +272,10 @@ fn plan_details(s: &Scene) -> Vec<(String, String)> {
         "dt / explicit limit cell/c_p".into(),
         format!("{:.2}", s.settings.dt / s.explicit_limit()),
     ));
+    d.push(("dt_min (s)".into(), format!("{:e}", s.settings.dt_floor())));
+    for w in s.check() {
+        d.push(("warning".into(), w));
+    }
     d
 }
 
@@ -337,13 +348,18 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             engine_result(info.write(out.dir()))?;
         }
         b.run_info = Some(info);
+        // The scene check's warnings (also in run.ron's plan details).
+        for w in scene.check() {
+            eprintln!("warning: {w}");
+        }
     }
     loop {
         // Observers due at the current time.
         let due: Vec<FnPtr> = {
             let mut b = sh.borrow_mut();
             let t = b.scene.as_ref().map(|s| s.time).unwrap_or(0.0);
-            let dt = b.scene.as_ref().map(|s| s.settings.dt).unwrap_or(0.0);
+            // The step about to be taken (adaptive stepping may have reduced it).
+            let dt = b.scene.as_ref().map(|s| s.current_dt).unwrap_or(0.0);
             let mut due = Vec::new();
             for e in b.every.iter_mut() {
                 // Half a step of slack so that round-off in t does not skip an observation.
@@ -406,8 +422,9 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             b.scene.as_mut().expect("scene").step()
         };
         if let Err(e) = stepped {
-            // Keep what was written valid and add the last good state? The scene may be
-            // half-updated, so only flush what is already recorded.
+            // A failed step leaves the scene at the state before it: write that last good
+            // state as a final VTK frame, and what is recorded.
+            let _ = with_output(&sh, |o, s| o.write_vtk(s));
             let _ = with_output(&sh, |o, _| o.flush());
             sh.borrow_mut().failure = Some(ScriptError::Run(e.to_string()));
             return err(e.to_string());
@@ -668,7 +685,10 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
         with_scene(&h.0, |s| s.step_count as i64)
     });
     engine.register_get("dt", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.settings.dt)
+        with_scene(&h.0, |s| s.current_dt)
+    });
+    engine.register_get("retries", |h: &mut SceneHandle| {
+        with_scene(&h.0, |s| s.retries_total as i64)
     });
     engine.register_get("cell", |h: &mut SceneHandle| {
         with_scene(&h.0, |s| s.grid.cell)

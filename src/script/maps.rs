@@ -108,7 +108,7 @@ pub fn unit_of(key: &str) -> &'static str {
         "poisson" | "theta" | "flip" | "friction" | "newton_tolerance" | "contact_tolerance"
         | "contact_relaxation" => "-",
         "cell" | "radius" | "center" | "point" => "m",
-        "dt" => "s",
+        "dt" | "dt_min" => "s",
         "velocity" => "m/s",
         "gravity" => "m/s²",
         "normal" => "unit vector, -",
