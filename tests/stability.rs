@@ -710,9 +710,10 @@ fn unrecoverable_step_fails_clearly_and_keeps_the_last_good_state() {
         ..settings(1e-4)
     };
     let (mut s, top) = squeezed_disc(von_mises(0.3, 1e3, 0.0), 10.0, st, 5.0);
-    // Loaded from the first step: a constant 5 m/s instead of the ramp.
+    // Loaded from the first attempt on: a constant 50 m/s instead of the ramp, which
+    // closes the 0.05-cell gap (0.3 mm) even in a step of dt_min (0.6 mm).
     s.walls[top].motion = None;
-    s.walls[top].velocity = Vec2::new(0.0, -5.0);
+    s.walls[top].velocity = Vec2::new(0.0, -50.0);
     let x0 = s.bodies[0].points.position.clone();
     let (t0, n0) = (s.time, s.step_count);
     let e = s.step().unwrap_err();

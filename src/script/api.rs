@@ -43,8 +43,6 @@ const VON_MISES_KEYS: &[&str] = &["young", "poisson", "density", "yield_stress",
 const SCENE_KEYS: &[&str] = &[
     "cell",
     "dt",
-    "dt_min",
-    "dt_grow_after",
     "theta",
     "flip",
     "kinematics",
@@ -55,6 +53,8 @@ const SCENE_KEYS: &[&str] = &[
     "contact_relaxation",
     "contact_slop",
     "points_per_cell",
+    "dt_min",
+    "dt_grow_after",
     "gravity",
     "friction",
 ];
