@@ -361,7 +361,6 @@ fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
 // 2. Perfect plasticity and a tiny yield stress
 
 #[test]
-#[ignore = "fails: wall interpenetration 0.104 cell at ε = 0.3 (contact detection), otherwise stable"]
 fn case2_perfect_plasticity_and_tiny_yield_stress() {
     // H = 0 with the paper's σy to ε = 0.3, and σy = 1e-3 E (10 kPa) with H = 0: the disc
     // flows almost like a fluid under the wall. Kinematics finite: large strain.
