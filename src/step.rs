@@ -34,7 +34,7 @@ impl Scene {
     /// scene is left as it was before the step: the last good state.
     pub fn step(&mut self) -> Result<StepReport> {
         let start = Instant::now();
-        if self.settings.dt != self.user_dt || !(self.current_dt > 0.0) {
+        if self.settings.dt != self.user_dt || self.current_dt.is_nan() || self.current_dt <= 0.0 {
             self.current_dt = self.settings.dt;
             self.user_dt = self.settings.dt;
             self.easy_steps = 0;
