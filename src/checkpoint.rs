@@ -44,7 +44,7 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const LATEST_FILE: &str = "latest.ckpt";
 const MAGIC: &[u8; 8] = b"MPMCDCKP";
 /// Layout number of the body; bumped whenever a saved struct changes.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// Key of a warm-start impulse: (partner a, body b, boundary marker), see [`Contact::key`].
 type WarmKey = (i64, usize, usize);
@@ -67,6 +67,10 @@ struct SceneStateRef<'a> {
     contact_failures: u64,
     newton_history: &'a [f64],
     warm: &'a HashMap<WarmKey, [f64; 2]>,
+    current_dt: f64,
+    retries_total: u64,
+    easy_steps: usize,
+    user_dt: f64,
 }
 
 /// The scene's state as read back (same fields, same order as [`SceneStateRef`]).
@@ -87,6 +91,11 @@ pub struct SceneState {
     pub contact_failures: u64,
     pub newton_history: Vec<f64>,
     warm: HashMap<WarmKey, [f64; 2]>,
+    // Adaptive time stepping (see `SolverSettings::dt_min`).
+    current_dt: f64,
+    retries_total: u64,
+    easy_steps: usize,
+    user_dt: f64,
 }
 
 /// What the run (the script engine and the output) needs besides the scene.
@@ -155,6 +164,10 @@ pub fn encode(run: &RunState, scene: &Scene) -> Result<Vec<u8>> {
         contact_failures: scene.contact_failures,
         newton_history: &scene.newton_history,
         warm: &scene.warm,
+        current_dt: scene.current_dt,
+        retries_total: scene.retries_total,
+        easy_steps: scene.easy_steps,
+        user_dt: scene.user_dt,
     };
     let body = postcard::to_stdvec(&(run, state))
         .map_err(|e| Error::Format(format!("checkpoint: encoding failed: {e}")))?;
@@ -318,6 +331,10 @@ pub fn restore(scene: &mut Scene, st: SceneState) -> Result<()> {
     scene.contact_failures = st.contact_failures;
     scene.newton_history = st.newton_history;
     scene.warm = st.warm;
+    scene.current_dt = st.current_dt;
+    scene.retries_total = st.retries_total;
+    scene.easy_steps = st.easy_steps;
+    scene.user_dt = st.user_dt;
     scene.solvers = (0..scene.bodies.len())
         .map(|_| BodySolver::default())
         .collect();

@@ -346,7 +346,7 @@ impl Scene {
                         Stage::ContactSolve,
                         "contact impulse",
                         c.b,
-                        format!("node {:?}", c.node),
+                        format!("boundary marker {}", c.marker),
                     ));
                 }
                 check_finite(&v, &self.solvers, step, Stage::ContactSolve)?;
