@@ -402,7 +402,6 @@ fn case2_perfect_plasticity_and_tiny_yield_stress() {
 // 3. Time steps far above the explicit limit
 
 #[test]
-#[ignore = "fails: contact onset adds energy, E/(E0 + W_in) = 1.2 at the end for h = 100 cell/c_p"]
 fn case3_time_steps_100_and_1000_times_the_explicit_limit() {
     for factor in [100.0, 1000.0] {
         let (probe, _) = squeezed_disc(elastic(YOUNG, 0.45), 12.0, settings(1e-5), 0.05);
@@ -558,7 +557,7 @@ fn packing_fraction(s: &Scene, top: usize, box0: f64, width: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "fails: interpenetration 0.34 cell under a 20 m/s wall (contact detection)"]
+#[ignore = "fails: interpenetration 0.142 cell under a 20 m/s wall (0.34 with node-based contact); boundary between contact markers"]
 fn case6_wall_at_20_m_per_s_hits_a_packing() {
     // 6 discs, 4 cells across the mean diameter, h = 5 µs: the wall moves 0.14 cell per
     // step and the discs it hits cross many cells over the 1.5 ms of the run.
@@ -590,7 +589,7 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // 7. Compaction past Φ = 0.97
 
 #[test]
-#[ignore = "fails: kinetic energy blows up near Φ = 0.9+ (E/(E0 + W_in) > 1.5 at step 95) with NLGS not converging"]
+#[ignore = "fails: interpenetration 0.157 cell toward Φ = 0.99 (energy now bounded; node-based contact blew up at step 95)"]
 fn case7_compaction_toward_phi_099() {
     let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
     let width = {
