@@ -148,7 +148,8 @@ fn read_history(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// Paper's single disc (E = 10 MPa, ν = 0.45, D = 60 mm) loaded quasi-statically: slow
-/// wall (0.05 m/s, ramped) on a coarse grid (16 cells across) with a large step.
+/// wall (0.02 m/s, ramped) on a coarse grid (16 cells across) with a large step (5× the
+/// explicit limit).
 #[test]
 fn quasi_static_single_disc_balances_and_is_monotone() {
     let dir = tempfile::tempdir().unwrap();
@@ -161,7 +162,7 @@ fn quasi_static_single_disc_balances_and_is_monotone() {
         "--set",
         "cells=16",
         "--set",
-        "speed=0.05",
+        "speed=0.02",
         "--set",
         "dt=1e-4",
         "--set",
@@ -178,26 +179,14 @@ fn quasi_static_single_disc_balances_and_is_monotone() {
     );
     let last = rows.last().unwrap();
     assert!(last[ie] >= 0.17, "runs to ε = 0.17");
-    // Force balance. Each time a new row of grid nodes closes on a wall, the disc gets a
-    // small kick that rings for ~0.01 of strain (a few per cent of the force at this
-    // resolution), so the balance is checked on a moving average over Δε = 0.005: the
-    // quasi-static equilibrium the test is about. Tolerance 1% as asked.
-    let window = 0.005;
+    // Force balance at every recorded step once ε > 0.01: a quasi-static disc carries
+    // the same force on both walls; what differs is the disc's momentum change, which
+    // here comes from the small kick each contact marker gives when it touches the wall
+    // (about one per cell of boundary) and scales with the wall speed (at 0.05 m/s the
+    // worst step was 1.4% off, at 0.02 m/s 0.5%). Tolerance 1% as asked.
     let mut worst: f64 = 0.0;
-    for (k, r) in rows.iter().enumerate() {
-        if r[ie] < 0.01 + window {
-            continue;
-        }
-        let (mut st, mut sb) = (0.0, 0.0);
-        for q in rows[..=k]
-            .iter()
-            .rev()
-            .take_while(|q| q[ie] > r[ie] - window)
-        {
-            st += q[it];
-            sb += q[ib];
-        }
-        worst = worst.max((st - sb).abs() / st);
+    for r in rows.iter().filter(|r| r[ie] > 0.01) {
+        worst = worst.max((r[it] - r[ib]).abs() / r[it]);
     }
     assert!(
         worst < 0.01,
