@@ -149,7 +149,11 @@ fn run() -> Result<(), ScriptError> {
             bar2.set_position((f.clamp(0.0, 1.0) * 1000.0) as u64);
         }
         bar2.set_message(format!(
-            "t = {:.4e} s, step {}{}{}",
+            "{}t = {:.4e} s, step {}{}{}",
+            p.scene
+                .as_ref()
+                .map(|s| format!("{s}: "))
+                .unwrap_or_default(),
             p.time,
             p.step,
             if p.message.is_empty() { "" } else { ", " },

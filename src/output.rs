@@ -30,6 +30,13 @@ impl Output {
     /// Prepares `dir` (refusing a non-empty one unless `force`).
     pub fn create(dir: &Path, force: bool) -> Result<Output> {
         crate::io::atomic::prepare_output_dir(dir, force)?;
+        Output::open(dir)
+    }
+
+    /// An output in a directory already prepared by [`Output::create`] or
+    /// `prepare_output_dir` (a script's scenes share the run's directory).
+    pub fn open(dir: &Path) -> Result<Output> {
+        crate::io::atomic::ensure_dir(dir)?;
         Ok(Output {
             dir: dir.to_path_buf(),
             history: History::new(dir.join("history.csv")),
@@ -48,41 +55,7 @@ impl Output {
 
     /// A file name inside the output directory; refuses absolute paths and `..`.
     pub fn path_inside(&self, name: &str) -> Result<PathBuf> {
-        let p = Path::new(name);
-        let ok = !name.is_empty() && p.components().all(|c| matches!(c, Component::Normal(_)));
-        if !ok {
-            return Err(Error::BadParameter {
-                name: "file".into(),
-                message: format!(
-                    "`{name}` must be a relative path inside the output directory (no `..`, not absolute)"
-                ),
-            });
-        }
-        let full = self.dir.join(p);
-        // A symbolic link inside the output directory must not lead out of it: the
-        // nearest existing ancestor must resolve to a place inside the directory.
-        let mut existing = full.parent().unwrap_or(&self.dir).to_path_buf();
-        while !existing.exists() && existing.pop() {}
-        let inside = match (existing.canonicalize(), self.dir.canonicalize()) {
-            (Ok(p), Ok(d)) => p.starts_with(d),
-            _ => false,
-        };
-        let is_link = full
-            .symlink_metadata()
-            .map(|m| m.file_type().is_symlink())
-            .unwrap_or(false);
-        if !inside || is_link {
-            return Err(Error::BadParameter {
-                name: "file".into(),
-                message: format!(
-                    "`{name}` leads out of the output directory through a symbolic link"
-                ),
-            });
-        }
-        if let Some(parent) = full.parent() {
-            crate::io::atomic::ensure_dir(parent)?;
-        }
-        Ok(full)
+        path_inside(&self.dir, name)
     }
 
     /// Appends one history row: the base columns from the scene's last step, then `values`.
@@ -139,6 +112,44 @@ impl Output {
         }
         Ok(())
     }
+}
+
+/// `name` inside `dir`, its parent directories created; refuses absolute paths, `..`
+/// and symbolic links that lead out of `dir`.
+pub fn path_inside(dir: &Path, name: &str) -> Result<PathBuf> {
+    let p = Path::new(name);
+    let ok = !name.is_empty() && p.components().all(|c| matches!(c, Component::Normal(_)));
+    if !ok {
+        return Err(Error::BadParameter {
+            name: "file".into(),
+            message: format!(
+                "`{name}` must be a relative path inside the output directory (no `..`, not absolute)"
+            ),
+        });
+    }
+    let full = dir.join(p);
+    // A symbolic link inside the output directory must not lead out of it: the
+    // nearest existing ancestor must resolve to a place inside the directory.
+    let mut existing = full.parent().unwrap_or(dir).to_path_buf();
+    while !existing.exists() && existing.pop() {}
+    let inside = match (existing.canonicalize(), dir.canonicalize()) {
+        (Ok(p), Ok(d)) => p.starts_with(d),
+        _ => false,
+    };
+    let is_link = full
+        .symlink_metadata()
+        .map(|m| m.file_type().is_symlink())
+        .unwrap_or(false);
+    if !inside || is_link {
+        return Err(Error::BadParameter {
+            name: "file".into(),
+            message: format!("`{name}` leads out of the output directory through a symbolic link"),
+        });
+    }
+    if let Some(parent) = full.parent() {
+        crate::io::atomic::ensure_dir(parent)?;
+    }
+    Ok(full)
 }
 
 /// All material points of the scene.

@@ -479,9 +479,13 @@ fn run_until_inside_an_observer_is_refused() {
 }
 
 #[test]
-fn second_scene_is_refused() {
-    run_case("let s2 = scene(#{ cell: 0.01, dt: 1.0e-4 });", &[])
-        .expect(2, &["case.rhai:6:10: a script builds one scene"]);
+fn second_unnamed_scene_is_refused() {
+    // Several scenes are allowed (tests/scenes.rs), but only one may be unnamed: it
+    // writes into the output directory itself.
+    run_case("let s2 = scene(#{ cell: 0.01, dt: 1.0e-4 });", &[]).expect(
+        2,
+        &["case.rhai:6:10: scene 2 needs a `name`: only one scene of a script may be unnamed"],
+    );
 }
 
 #[test]

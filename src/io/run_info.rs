@@ -45,6 +45,21 @@ pub struct PlanInfo {
     pub details: Vec<(String, String)>,
 }
 
+/// One scene of a script that builds several (`scene(…)` called again after a run).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SceneInfo {
+    /// 1-based number of the scene in the script.
+    pub number: usize,
+    /// The scene's `name`, if it has one.
+    pub name: Option<String>,
+    /// Its output directory, relative to the run's (`""`: the run's own).
+    pub dir: PathBuf,
+    /// Its effects plan (and, once it has run, the time in each stage).
+    pub plan: PlanInfo,
+    /// Steps made.
+    pub steps: u64,
+}
+
 /// Contents of `run.ron`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
@@ -56,8 +71,11 @@ pub struct RunInfo {
     pub script_hash: String,
     /// Resolved script parameters `(name, value)`, defaults and `--set` alike.
     pub parameters: Vec<(String, String)>,
-    /// The effects plan.
+    /// The effects plan (of the first scene that ran).
     pub plan: PlanInfo,
+    /// Every scene that ran, in order (one entry for a one-scene script).
+    #[serde(default)]
+    pub scenes: Vec<SceneInfo>,
     /// Worker threads.
     pub threads: usize,
     /// Wall-clock time of the run so far (s).
@@ -91,6 +109,7 @@ impl RunInfo {
             script_hash: script_hash(script_bytes),
             parameters: Vec::new(),
             plan: PlanInfo::default(),
+            scenes: Vec::new(),
             threads: 1,
             wall_time_s: 0.0,
             status: RunStatus::Running,

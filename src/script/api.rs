@@ -6,7 +6,7 @@ use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext};
 
 use super::errors::in_callback;
 use super::maps::*;
-use super::{Every, Progress, ScriptError, SharedRef};
+use super::{Every, Progress, SceneState, ScriptError, SharedRef};
 use crate::implicit::Kinematics;
 use crate::material::{LinearElastic, Material, VonMises};
 use crate::math::Vec2;
@@ -20,21 +20,27 @@ pub const PLAN_DONE: &str = "mpmcd-plan-done";
 #[derive(Clone)]
 pub struct MaterialHandle(pub Material);
 
-/// The scene of the script (`scene(…)`); also the `st` passed to observers.
+/// A scene of the script (`scene(…)`); also the `st` passed to observers.
 #[derive(Clone)]
-pub struct SceneHandle(pub SharedRef);
+pub struct SceneHandle {
+    sh: SharedRef,
+    /// Index in `Shared::scenes`.
+    idx: usize,
+}
 
-/// A wall of the scene.
+/// A wall of a scene.
 #[derive(Clone)]
 pub struct WallHandle {
     sh: SharedRef,
+    scene: usize,
     id: usize,
 }
 
-/// A body of the scene.
+/// A body of a scene.
 #[derive(Clone)]
 pub struct BodyHandle {
     sh: SharedRef,
+    scene: usize,
     id: usize,
 }
 
@@ -55,6 +61,7 @@ const SCENE_KEYS: &[&str] = &[
     "points_per_cell",
     "gravity",
     "friction",
+    "name",
 ];
 const PACKING_KEYS: &[&str] = &[
     "count",
@@ -83,51 +90,83 @@ const PLOT_KEYS: &[&str] = &[
 ];
 const SERIES_KEYS: &[&str] = &["label", "x", "y", "style"];
 
-fn with_scene<T>(sh: &SharedRef, f: impl FnOnce(&Scene) -> T) -> RResult<T> {
-    let b = sh
-        .try_borrow()
-        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
-    match b.scene.as_ref() {
-        Some(s) => Ok(f(s)),
-        None => err("no scene yet: call scene(#{ … }) first"),
-    }
+const BUSY: &str = "the scene is busy (called from inside a step)";
+
+fn with_scene<T>(sh: &SharedRef, idx: usize, f: impl FnOnce(&Scene) -> T) -> RResult<T> {
+    let b = sh.try_borrow().or_else(|_| err(BUSY))?;
+    Ok(f(&b.scenes[idx].scene))
 }
 
-fn with_scene_mut<T>(sh: &SharedRef, f: impl FnOnce(&mut Scene) -> RResult<T>) -> RResult<T> {
-    let mut b = sh
-        .try_borrow_mut()
-        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
-    match b.scene.as_mut() {
-        Some(s) => f(s),
-        None => err("no scene yet: call scene(#{ … }) first"),
-    }
+/// Why a finished scene cannot do `what`.
+fn closed<T>(st: &SceneState, what: &str) -> RResult<T> {
+    err(format!(
+        "{} has finished (a later scene(#{{ … }}) was started), so it cannot {what}; its \
+         results can still be read (s.history(…), properties)",
+        st.label()
+    ))
 }
 
-/// The output directory, created on first use.
+fn with_scene_mut<T>(
+    sh: &SharedRef,
+    idx: usize,
+    f: impl FnOnce(&mut Scene) -> RResult<T>,
+) -> RResult<T> {
+    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
+    let st = &mut b.scenes[idx];
+    if st.closed {
+        return closed(st, "be changed");
+    }
+    f(&mut st.scene)
+}
+
+/// The open scene `idx` for a change of its observers or closures.
+fn with_state_mut<T>(
+    sh: &SharedRef,
+    idx: usize,
+    what: &str,
+    f: impl FnOnce(&mut SceneState) -> T,
+) -> RResult<T> {
+    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
+    let st = &mut b.scenes[idx];
+    if st.closed {
+        return closed(st, what);
+    }
+    Ok(f(st))
+}
+
+/// The scene's output directory, created on first use (the run's directory for an
+/// unnamed scene, `<out>/<name>/` for a named one).
 fn with_output<T>(
     sh: &SharedRef,
+    idx: usize,
     f: impl FnOnce(&mut Output, &Scene) -> crate::Result<T>,
 ) -> RResult<T> {
-    let mut b = sh
-        .try_borrow_mut()
-        .or_else(|_| err("the scene is busy (called from inside a step)"))?;
+    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
     let b = &mut *b;
     if b.opts.plan_only {
         // `--plan`: the scene as built when the first output is asked for is the plan.
-        if let Some(s) = b.scene.as_ref() {
-            print_plan(s, None);
-        }
+        print_plan(&b.scenes[idx], None);
         return super::terminate(PLAN_DONE);
     }
-    if b.output.is_none() {
-        let mut out = engine_result(Output::create(&b.out_dir, b.opts.force))?;
-        out.write_contacts = b.write_contacts;
-        b.output = Some(out);
+    if b.scenes[idx].closed {
+        return closed(&b.scenes[idx], "write output");
     }
-    let Some(scene) = b.scene.as_ref() else {
-        return err("no scene yet: call scene(#{ … }) first");
-    };
-    engine_result(f(b.output.as_mut().expect("created"), scene))
+    if b.scenes[idx].output.is_none() {
+        engine_result(b.prepare_root())?;
+        let st = &b.scenes[idx];
+        let dir = st.dir(&b.out_dir);
+        // The run's directory was prepared above; a named scene's own directory is
+        // prepared like it (a leftover of an earlier run needs --force).
+        let mut out = engine_result(if st.name.is_some() {
+            Output::create(&dir, b.opts.force)
+        } else {
+            Output::open(&dir)
+        })?;
+        out.write_contacts = st.write_contacts;
+        b.scenes[idx].output = Some(out);
+    }
+    let st = &mut b.scenes[idx];
+    engine_result(f(st.output.as_mut().expect("created"), &st.scene))
 }
 
 fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
@@ -158,6 +197,29 @@ fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
         f64_req(map, "yield_stress", ctx)?,
         f64_or(map, "hardening", 0.0)?,
     ))?))
+}
+
+/// A scene's `name`: it becomes a directory name, so letters, digits, `_` and `-`.
+fn scene_name(v: &Dynamic) -> RResult<String> {
+    let Some(n) = v.clone().into_string().ok() else {
+        return err(format!("`name` must be a string, got {}", type_of(v)));
+    };
+    let ok_chars = n
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if n.is_empty() || n.len() > 64 || !ok_chars {
+        return err(format!(
+            "`name` = \"{n}\": a scene name is its output directory: 1 to 64 letters, digits, \
+             `_` or `-`"
+        ));
+    }
+    // The frame folders of an unnamed scene's VTK series live in the run's directory.
+    if ["particles", "walls", "contacts"].contains(&n.as_str()) {
+        return err(format!(
+            "`name` = \"{n}\" is reserved (a VTK frame folder); choose another name"
+        ));
+    }
+    Ok(n)
 }
 
 fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
@@ -269,8 +331,13 @@ fn plan_details(s: &Scene) -> Vec<(String, String)> {
 }
 
 /// Prints the plan (for `--plan`).
-fn print_plan(s: &Scene, estimate_steps: Option<f64>) {
-    println!("mpmcd plan");
+fn print_plan(st: &SceneState, estimate_steps: Option<f64>) {
+    let s = &st.scene;
+    if st.name.is_some() || st.number > 1 {
+        println!("mpmcd plan ({})", st.label());
+    } else {
+        println!("mpmcd plan");
+    }
     println!(
         "  stages: {}",
         s.plan()
@@ -288,23 +355,65 @@ fn print_plan(s: &Scene, estimate_steps: Option<f64>) {
     }
 }
 
+/// Enters (or refreshes) scene `idx` in run.ron and writes it, before the scene steps.
+fn note_run(sh: &SharedRef, idx: usize) -> RResult<()> {
+    use crate::io::run_info::{PlanInfo, RunInfo, SceneInfo};
+    let mut b = sh.borrow_mut();
+    let b = &mut *b;
+    let st = &mut b.scenes[idx];
+    st.ran = true;
+    let entry = SceneInfo {
+        number: st.number,
+        name: st.name.clone(),
+        dir: st.name.clone().map(Into::into).unwrap_or_default(),
+        plan: PlanInfo {
+            stages: st
+                .scene
+                .plan()
+                .stages()
+                .iter()
+                .map(|s| s.name().to_string())
+                .collect(),
+            details: plan_details(&st.scene),
+        },
+        steps: st.scene.step_count,
+    };
+    let info = b.run_info.get_or_insert_with(|| {
+        let mut i = RunInfo::new(&b.opts.script, b.script_text.as_bytes());
+        i.threads = b.opts.threads;
+        i
+    });
+    info.parameters = b.params.resolved.clone();
+    // The top-level plan is the first scene's (the only one for a one-scene script).
+    if info.scenes.first().is_none_or(|e| e.number == entry.number) {
+        info.plan = entry.plan.clone();
+    }
+    match info.scenes.iter_mut().find(|e| e.number == entry.number) {
+        Some(e) => *e = entry,
+        None => info.scenes.push(entry),
+    }
+    engine_result(info.write(&b.out_dir))
+}
+
 fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResult<()> {
-    let sh = h.0.clone();
+    let sh = h.sh.clone();
+    let idx = h.idx;
     let plan_only = sh.borrow().opts.plan_only;
     if plan_only {
-        with_scene(&sh, |s| print_plan(s, None))?;
+        print_plan(&sh.try_borrow().or_else(|_| err(BUSY))?.scenes[idx], None);
         return super::terminate(PLAN_DONE);
     }
     // One run at a time: a run_until from inside an observer or closure is refused.
     {
-        let mut b = sh
-            .try_borrow_mut()
-            .or_else(|_| err("the scene is busy (called from inside a step)"))?;
+        let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
         if b.running {
             return err(
                 "run_until cannot be called while the scene runs (from an observer, a \
                  wall velocity or a run_until closure); call it at the top level of the script",
             );
+        }
+        if b.scenes[idx].closed {
+            return closed(&b.scenes[idx], "run (run_until)");
         }
         b.running = true;
     }
@@ -318,34 +427,23 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
     }
     let _running = Running(sh.clone());
     // Output directory and run.ron (status running) before the first step.
-    with_output(&sh, |_, _| Ok(()))?;
-    {
-        let mut b = sh.borrow_mut();
-        let b = &mut *b;
-        let scene = b.scene.as_ref().expect("scene exists");
-        let mut info = crate::io::run_info::RunInfo::new(&b.opts.script, b.script_text.as_bytes());
-        info.parameters = b.params.resolved.clone();
-        info.plan.stages = scene
-            .plan()
-            .stages()
-            .iter()
-            .map(|s| s.name().to_string())
-            .collect();
-        info.plan.details = plan_details(scene);
-        info.threads = b.opts.threads;
-        if let Some(out) = b.output.as_ref() {
-            engine_result(info.write(out.dir()))?;
-        }
-        b.run_info = Some(info);
-    }
+    with_output(&sh, idx, |_, _| Ok(()))?;
+    note_run(&sh, idx)?;
+    // The progress bar names the scene when there are several or it has a name.
+    let label = {
+        let b = sh.borrow();
+        let st = &b.scenes[idx];
+        (st.name.is_some() || st.number > 1).then(|| st.label())
+    };
     loop {
         // Observers due at the current time.
         let due: Vec<FnPtr> = {
             let mut b = sh.borrow_mut();
-            let t = b.scene.as_ref().map(|s| s.time).unwrap_or(0.0);
-            let dt = b.scene.as_ref().map(|s| s.settings.dt).unwrap_or(0.0);
+            let st = &mut b.scenes[idx];
+            let t = st.scene.time;
+            let dt = st.scene.settings.dt;
             let mut due = Vec::new();
-            for e in b.every.iter_mut() {
+            for e in st.every.iter_mut() {
                 // Half a step of slack so that round-off in t does not skip an observation.
                 let now = t + 0.5 * dt;
                 if now >= e.next {
@@ -377,17 +475,17 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             break;
         }
         if sh.borrow().interrupt.load(Ordering::SeqCst) {
-            let step = with_scene(&sh, |s| s.step_count)?;
-            let _ = with_output(&sh, |o, s| o.write_vtk(s));
+            let step = with_scene(&sh, idx, |s| s.step_count)?;
+            let _ = with_output(&sh, idx, |o, s| o.write_vtk(s));
             sh.borrow_mut().failure = Some(ScriptError::Interrupted(format!(
                 "stopped by the user (Ctrl-C) at step {step}"
             )));
             return super::terminate(super::INTERRUPTED);
         }
         // Wall velocities from the script's closures (evaluated at the start of the step).
-        let motions: Vec<(usize, FnPtr)> = sh.borrow().motions.clone();
+        let motions: Vec<(usize, FnPtr)> = sh.borrow().scenes[idx].motions.clone();
         if !motions.is_empty() {
-            let t = with_scene(&sh, |s| s.time)?;
+            let t = with_scene(&sh, idx, |s| s.time)?;
             for (id, f) in motions {
                 let what = format!("in the velocity closure of wall {id}");
                 let v = f
@@ -395,7 +493,7 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
                     .map_err(|e| in_callback(e, &what, ctx.call_position()))?;
                 let v = as_vec2(&v, "velocity")
                     .map_err(|e| in_callback(e, &what, ctx.call_position()))?;
-                with_scene_mut(&sh, |s| {
+                with_scene_mut(&sh, idx, |s| {
                     s.walls[id].velocity = v;
                     Ok(())
                 })?;
@@ -403,21 +501,21 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
         }
         let stepped = {
             let mut b = sh.borrow_mut();
-            b.scene.as_mut().expect("scene").step()
+            b.scenes[idx].scene.step()
         };
         if let Err(e) = stepped {
-            // Keep what was written valid and add the last good state? The scene may be
-            // half-updated, so only flush what is already recorded.
-            let _ = with_output(&sh, |o, _| o.flush());
+            // The scene may be half-updated, so only flush what is already recorded.
+            let _ = with_output(&sh, idx, |o, _| o.flush());
             sh.borrow_mut().failure = Some(ScriptError::Run(e.to_string()));
             return err(e.to_string());
         }
-        let progress = sh.borrow().progress.clone();
-        let mut pr = with_scene(&sh, |s| Progress {
+        let progress = sh.borrow().scenes[idx].progress.clone();
+        let mut pr = with_scene(&sh, idx, |s| Progress {
             time: s.time,
             step: s.step_count,
             fraction: None,
             message: String::new(),
+            scene: label.clone(),
         })?;
         if let Some(f) = progress {
             let v = f
@@ -438,9 +536,9 @@ fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr) -> RResul
             let mut b = sh.borrow_mut();
             (b.sink)(&pr);
         }
-        let _ = with_output(&sh, |o, _| o.maybe_flush());
+        let _ = with_output(&sh, idx, |o, _| o.maybe_flush());
     }
-    with_output(&sh, |o, _| o.flush())?;
+    with_output(&sh, idx, |o, _| o.flush())?;
     Ok(())
 }
 
@@ -449,12 +547,35 @@ fn record(h: &mut SceneHandle, map: Map) -> RResult<()> {
     for (k, v) in map.iter() {
         values.push((k.to_string(), as_f64(v, k.as_str())?));
     }
-    with_output(&h.0, move |o, s| o.record(s, values))
+    with_output(&h.sh, h.idx, move |o, s| o.record(s, values))
 }
 
-fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
+/// A parsed `plot(#{ … })` map.
+struct PlotSpec {
+    file: String,
+    title: String,
+    x_label: String,
+    y_label: String,
+    series: Vec<crate::io::plot::Series>,
+    axes: crate::io::plot::Axes,
+}
+
+impl PlotSpec {
+    fn draw(&self, path: &std::path::Path) -> crate::Result<()> {
+        crate::io::plot::line_plot(
+            path,
+            &self.title,
+            &self.x_label,
+            &self.y_label,
+            &self.series,
+            self.axes,
+        )
+    }
+}
+
+fn plot_spec(map: &Map) -> RResult<PlotSpec> {
     use crate::io::plot::{Axes, Series, SeriesStyle};
-    check_keys(&map, "plot(#{ … })", PLOT_KEYS)?;
+    check_keys(map, "plot(#{ … })", PLOT_KEYS)?;
     let file = map
         .get("file")
         .map(|v| v.to_string())
@@ -508,16 +629,60 @@ fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
         log_y: flag("log_y")?,
         ..Default::default()
     };
-    let (title, xl, yl) = (text("title"), text("x_label"), text("y_label"));
-    with_output(&h.0, move |o, _| {
-        let path = o.path_inside(&file)?;
-        crate::io::plot::line_plot(&path, &title, &xl, &yl, &out, axes)
+    Ok(PlotSpec {
+        file,
+        title: text("title"),
+        x_label: text("x_label"),
+        y_label: text("y_label"),
+        series: out,
+        axes,
     })
 }
 
+/// `s.plot(#{ … })`: a plot in the scene's output directory.
+fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
+    let spec = plot_spec(&map)?;
+    with_output(&h.sh, h.idx, move |o, _| {
+        spec.draw(&o.path_inside(&spec.file)?)
+    })
+}
+
+/// `plot(#{ … })`: a plot in the run's output directory, e.g. of curves collected from
+/// several scenes.
+fn plot_run(sh: &SharedRef, map: Map) -> RResult<()> {
+    let spec = plot_spec(&map)?;
+    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
+    if b.opts.plan_only {
+        if let Some(st) = b.current() {
+            print_plan(st, None);
+        }
+        return super::terminate(PLAN_DONE);
+    }
+    engine_result(b.prepare_root())?;
+    let path = engine_result(crate::output::path_inside(&b.out_dir, &spec.file))?;
+    engine_result(spec.draw(&path))
+}
+
+/// `s.history(name)`: a column recorded so far; a finished scene keeps its history.
 fn history_column(h: &mut SceneHandle, name: &str) -> RResult<Array> {
     let n = name.to_string();
-    with_output(&h.0, move |o, _| o.column(&n)).map(|v| v.into_iter().map(Dynamic::from).collect())
+    let col = {
+        let b = h.sh.try_borrow().or_else(|_| err(BUSY))?;
+        let st = &b.scenes[h.idx];
+        if !st.closed {
+            None
+        } else {
+            match st.output.as_ref() {
+                Some(o) => Some(engine_result(o.column(&n))?),
+                None => return err(format!("{} recorded no history", st.label())),
+            }
+        }
+    };
+    let col = match col {
+        Some(c) => c,
+        None => with_output(&h.sh, h.idx, move |o, _| o.column(&n))?,
+    };
+    Ok(col.into_iter().map(Dynamic::from).collect())
 }
 
 pub fn register(engine: &mut Engine, shared: &SharedRef) {
@@ -543,9 +708,36 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     let sh = shared.clone();
     engine.register_fn("scene", move |m: Map| -> RResult<SceneHandle> {
         let (cell, settings, gravity, friction) = settings_from(&m)?;
-        let mut b = sh.borrow_mut();
-        if b.scene.is_some() {
-            return err("a script builds one scene: scene(#{ … }) was already called");
+        let name = m.get("name").map(scene_name).transpose()?;
+        let mut b = sh
+            .try_borrow_mut()
+            .or_else(|_| err("scene(#{ … }) cannot be called from inside a step"))?;
+        if b.running {
+            return err(
+                "scene(#{ … }) cannot be called while a scene runs (from an observer, a wall \
+                 velocity or a run_until closure): call it after run_until has returned",
+            );
+        }
+        let number = b.scenes.len() + 1;
+        match &name {
+            Some(n) => {
+                if let Some(o) = b.scenes.iter().find(|s| s.name.as_deref() == Some(n)) {
+                    return err(format!(
+                        "scene {number}: the name `{n}` is already used by scene {}; each scene \
+                         needs its own name (it is its output directory)",
+                        o.number
+                    ));
+                }
+            }
+            None => {
+                if let Some(o) = b.scenes.iter().find(|s| s.name.is_none()) {
+                    return err(format!(
+                        "scene {number} needs a `name`: only one scene of a script may be \
+                         unnamed (it writes into the output directory itself), and scene {} is",
+                        o.number
+                    ));
+                }
+            }
         }
         let mut s = engine_result(Scene::new(cell, settings))?;
         s.gravity = gravity;
@@ -556,9 +748,20 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
             None,
             "",
         ))?;
-        b.scene = Some(s);
-        Ok(SceneHandle(sh.clone()))
+        // The previous scene is done: flush its output, drop its observers and closures.
+        if let Some(prev) = b.scenes.last_mut() {
+            if !prev.closed {
+                engine_result(prev.close())?;
+            }
+        }
+        b.scenes.push(SceneState::new(number, name, s));
+        Ok(SceneHandle {
+            sh: sh.clone(),
+            idx: number - 1,
+        })
     });
+    let sh = shared.clone();
+    engine.register_fn("plot", move |m: Map| plot_run(&sh, m));
 
     // --- scene building
     engine.register_fn(
@@ -576,7 +779,7 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
                     "add_disc(#{ … }) needs `material`: a value from elastic(…) or von_mises(…)",
                 );
             };
-            let id = with_scene_mut(&h.0, |s| {
+            let id = with_scene_mut(&h.sh, h.idx, |s| {
                 let mi = match s.materials.iter().position(|x| *x == mat.0) {
                     Some(i) => i,
                     None => s.add_material(mat.0.clone()),
@@ -584,7 +787,8 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
                 engine_result(s.add_disc(center, radius, mi, velocity))
             })?;
             Ok(BodyHandle {
-                sh: h.0.clone(),
+                sh: h.sh.clone(),
+                scene: h.idx,
                 id,
             })
         },
@@ -596,9 +800,12 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
             let point = vec2_req(&m, "point", "add_wall(#{ … })")?;
             let normal = vec2_req(&m, "normal", "add_wall(#{ … })")?;
             let friction = f64_or(&m, "friction", 0.0)?;
-            let id = with_scene_mut(&h.0, |s| engine_result(s.add_wall(point, normal, friction)))?;
+            let id = with_scene_mut(&h.sh, h.idx, |s| {
+                engine_result(s.add_wall(point, normal, friction))
+            })?;
             let w = WallHandle {
-                sh: h.0.clone(),
+                sh: h.sh.clone(),
+                scene: h.idx,
                 id,
             };
             if let Some(v) = m.get("velocity") {
@@ -616,34 +823,38 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
                     "every(interval, …): interval = {iv} s is out of range: allowed (0, inf) s"
                 ));
             }
-            let t = with_scene(&h.0, |s| s.time)?;
-            h.0.borrow_mut().every.push(Every {
-                interval: iv,
-                next: t,
-                f,
-            });
-            Ok(())
+            let t = with_scene(&h.sh, h.idx, |s| s.time)?;
+            with_state_mut(&h.sh, h.idx, "add an observer (every)", |st| {
+                st.every.push(Every {
+                    interval: iv,
+                    next: t,
+                    f,
+                })
+            })
         },
     );
     engine.register_fn("run_until", run_until);
     engine.register_fn("record", record);
     engine.register_fn("write_vtk", |h: &mut SceneHandle| {
-        with_output(&h.0, |o, s| o.write_vtk(s))
+        with_output(&h.sh, h.idx, |o, s| o.write_vtk(s))
     });
     engine.register_fn("plot", plot);
     engine.register_fn("history", history_column);
     engine.register_set("progress", |h: &mut SceneHandle, f: FnPtr| {
-        h.0.borrow_mut().progress = Some(f);
+        with_state_mut(&h.sh, h.idx, "set its progress closure", |st| {
+            st.progress = Some(f)
+        })
     });
     engine.register_fn(
         "wall",
         |h: &mut SceneHandle, i: i64| -> RResult<WallHandle> {
-            let n = with_scene(&h.0, |s| s.walls.len())?;
+            let n = with_scene(&h.sh, h.idx, |s| s.walls.len())?;
             if i < 0 || i as usize >= n {
                 return err(format!("wall({i}): allowed 0 to {}", n as i64 - 1));
             }
             Ok(WallHandle {
-                sh: h.0.clone(),
+                sh: h.sh.clone(),
+                scene: h.idx,
                 id: i as usize,
             })
         },
@@ -651,103 +862,111 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     engine.register_fn(
         "body",
         |h: &mut SceneHandle, i: i64| -> RResult<BodyHandle> {
-            let n = with_scene(&h.0, |s| s.bodies.len())?;
+            let n = with_scene(&h.sh, h.idx, |s| s.bodies.len())?;
             if i < 0 || i as usize >= n {
                 return err(format!("body({i}): allowed 0 to {}", n as i64 - 1));
             }
             Ok(BodyHandle {
-                sh: h.0.clone(),
+                sh: h.sh.clone(),
+                scene: h.idx,
                 id: i as usize,
             })
         },
     );
 
     // --- scene state (read in observers)
-    engine.register_get("time", |h: &mut SceneHandle| with_scene(&h.0, |s| s.time));
+    engine.register_get("time", |h: &mut SceneHandle| {
+        with_scene(&h.sh, h.idx, |s| s.time)
+    });
     engine.register_get("step", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.step_count as i64)
+        with_scene(&h.sh, h.idx, |s| s.step_count as i64)
     });
     engine.register_get("dt", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.settings.dt)
+        with_scene(&h.sh, h.idx, |s| s.settings.dt)
     });
     engine.register_get("cell", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.grid.cell)
+        with_scene(&h.sh, h.idx, |s| s.grid.cell)
     });
     engine.register_get("explicit_limit", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.explicit_limit())
+        with_scene(&h.sh, h.idx, |s| s.explicit_limit())
     });
     engine.register_get("point_count", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.point_count() as i64)
+        with_scene(&h.sh, h.idx, |s| s.point_count() as i64)
     });
     engine.register_get("body_count", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.bodies.len() as i64)
+        with_scene(&h.sh, h.idx, |s| s.bodies.len() as i64)
     });
     engine.register_get("kinetic_energy", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.kinetic_energy())
+        with_scene(&h.sh, h.idx, |s| s.kinetic_energy())
     });
     engine.register_get("newton_iters", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.last.newton_iterations as i64)
+        with_scene(&h.sh, h.idx, |s| s.last.newton_iterations as i64)
     });
     engine.register_get("contact_iters", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.last.contact_iterations as i64)
+        with_scene(&h.sh, h.idx, |s| s.last.contact_iterations as i64)
     });
     engine.register_get("mean_stress_yy", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| -crate::measure::mean_stress(s)[(1, 1)])
+        with_scene(&h.sh, h.idx, |s| -crate::measure::mean_stress(s)[(1, 1)])
     });
     engine.register_get("mean_stress_xx", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| -crate::measure::mean_stress(s)[(0, 0)])
+        with_scene(&h.sh, h.idx, |s| -crate::measure::mean_stress(s)[(0, 0)])
     });
     engine.register_get("plastic_fraction", |h: &mut SceneHandle| {
-        with_scene(&h.0, crate::measure::plastic_fraction)
+        with_scene(&h.sh, h.idx, crate::measure::plastic_fraction)
     });
     engine.register_get("momentum", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| to_array(s.momentum()))
+        with_scene(&h.sh, h.idx, |s| to_array(s.momentum()))
     });
     engine.register_get("contact_force", |h: &mut SceneHandle| {
-        with_scene(&h.0, crate::measure::body_contact_force)
+        with_scene(&h.sh, h.idx, crate::measure::body_contact_force)
     });
     engine.register_get("active_contacts", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| s.last.contact.active as i64)
+        with_scene(&h.sh, h.idx, |s| s.last.contact.active as i64)
     });
     engine.register_fn(
         "gap",
         |h: &mut SceneHandle, i: i64, j: i64| -> RResult<f64> {
-            let n = with_scene(&h.0, |s| s.bodies.len())?;
+            let n = with_scene(&h.sh, h.idx, |s| s.bodies.len())?;
             for k in [i, j] {
                 if k < 0 || k as usize >= n {
                     return err(format!("gap({i}, {j}): bodies are 0 to {}", n as i64 - 1));
                 }
             }
-            with_scene(&h.0, |s| {
+            with_scene(&h.sh, h.idx, |s| {
                 crate::measure::boundary_gap(&s.bodies[i as usize], &s.bodies[j as usize])
             })
         },
     );
     engine.register_set("write_contacts", |h: &mut SceneHandle, on: bool| {
-        let mut b = h.0.borrow_mut();
-        b.write_contacts = on;
-        if let Some(o) = b.output.as_mut() {
-            o.write_contacts = on;
-        }
+        with_state_mut(&h.sh, h.idx, "change write_contacts", |st| {
+            st.write_contacts = on;
+            if let Some(o) = st.output.as_mut() {
+                o.write_contacts = on;
+            }
+        })
     });
-    engine.register_get("write_contacts", |h: &mut SceneHandle| {
-        h.0.borrow().write_contacts
+    engine.register_get("write_contacts", |h: &mut SceneHandle| -> RResult<bool> {
+        Ok(h.sh.try_borrow().or_else(|_| err(BUSY))?.scenes[h.idx].write_contacts)
     });
 
     engine.register_get("particle_volume", |h: &mut SceneHandle| {
-        with_scene(&h.0, crate::measure::particle_volume)
+        with_scene(&h.sh, h.idx, crate::measure::particle_volume)
     });
     engine.register_get("coordination", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| crate::measure::coordination(s).non_rattler)
+        with_scene(&h.sh, h.idx, |s| {
+            crate::measure::coordination(s).non_rattler
+        })
     });
     engine.register_get("coordination_all", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| crate::measure::coordination(s).all)
+        with_scene(&h.sh, h.idx, |s| crate::measure::coordination(s).all)
     });
     engine.register_get("rattlers", |h: &mut SceneHandle| {
-        with_scene(&h.0, |s| crate::measure::coordination(s).rattlers as i64)
+        with_scene(&h.sh, h.idx, |s| {
+            crate::measure::coordination(s).rattlers as i64
+        })
     });
     engine.register_get("mean_max_curvature", |h: &mut SceneHandle| {
-        with_scene(&h.0, crate::measure::mean_max_curvature)
+        with_scene(&h.sh, h.idx, crate::measure::mean_max_curvature)
     });
     engine.register_fn("packing", packing);
     engine.register_fn("fit_compaction", fit_compaction);
@@ -757,58 +976,68 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
         set_wall_velocity(w, v)
     });
     engine.register_get("velocity", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| to_array(s.walls[w.id].velocity))
+        with_scene(&w.sh, w.scene, |s| to_array(s.walls[w.id].velocity))
     });
     engine.register_get("force", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| to_array(s.walls[w.id].force))
+        with_scene(&w.sh, w.scene, |s| to_array(s.walls[w.id].force))
     });
     engine.register_get("normal_force", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| s.walls[w.id].normal_force())
+        with_scene(&w.sh, w.scene, |s| s.walls[w.id].normal_force())
     });
     engine.register_get("travel", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| s.walls[w.id].travel)
+        with_scene(&w.sh, w.scene, |s| s.walls[w.id].travel)
     });
     engine.register_get("point", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| to_array(s.walls[w.id].point))
+        with_scene(&w.sh, w.scene, |s| to_array(s.walls[w.id].point))
     });
     engine.register_get("normal", |w: &mut WallHandle| {
-        with_scene(&w.sh, |s| to_array(s.walls[w.id].normal))
+        with_scene(&w.sh, w.scene, |s| to_array(s.walls[w.id].normal))
     });
     engine.register_get("id", |w: &mut WallHandle| w.id as i64);
 
     // --- bodies
     engine.register_get("id", |b: &mut BodyHandle| b.id as i64);
     engine.register_get("center", |b: &mut BodyHandle| {
-        with_scene(&b.sh, |s| to_array(s.bodies[b.id].center_of_mass()))
+        with_scene(&b.sh, b.scene, |s| {
+            to_array(s.bodies[b.id].center_of_mass())
+        })
     });
     engine.register_get("mass", |b: &mut BodyHandle| {
-        with_scene(&b.sh, |s| s.bodies[b.id].mass())
+        with_scene(&b.sh, b.scene, |s| s.bodies[b.id].mass())
     });
     engine.register_get("volume", |b: &mut BodyHandle| {
-        with_scene(&b.sh, |s| s.bodies[b.id].volume())
+        with_scene(&b.sh, b.scene, |s| s.bodies[b.id].volume())
     });
     engine.register_get("velocity", |b: &mut BodyHandle| {
-        with_scene(&b.sh, |s| {
+        with_scene(&b.sh, b.scene, |s| {
             let bd = &s.bodies[b.id];
             to_array(bd.momentum() / bd.mass())
         })
     });
     engine.register_get("mean_stress_yy", |b: &mut BodyHandle| {
-        with_scene(&b.sh, |s| -s.bodies[b.id].mean_stress()[(1, 1)])
+        with_scene(&b.sh, b.scene, |s| -s.bodies[b.id].mean_stress()[(1, 1)])
+    });
+    engine.register_get("extent", |b: &mut BodyHandle| {
+        with_scene(&b.sh, b.scene, |s| {
+            let (lo, hi) = s.bodies[b.id].bounds();
+            to_array(hi - lo)
+        })
     });
 }
 
 /// A wall velocity is either a constant `[vx, vy]` (m/s) or a closure `|t| [vx, vy]`.
 fn set_wall_velocity(w: &WallHandle, v: Dynamic) -> RResult<()> {
     if let Some(f) = v.clone().try_cast::<FnPtr>() {
-        let mut b = w.sh.borrow_mut();
-        b.motions.retain(|(id, _)| *id != w.id);
-        b.motions.push((w.id, f));
-        return Ok(());
+        return with_state_mut(&w.sh, w.scene, "change a wall velocity", |st| {
+            st.motions.retain(|(id, _)| *id != w.id);
+            st.motions.push((w.id, f));
+        });
     }
     let vel = as_vec2(&v, "velocity")?;
-    w.sh.borrow_mut().motions.retain(|(id, _)| *id != w.id);
-    with_scene_mut(&w.sh, |s| {
+    with_state_mut(&w.sh, w.scene, "change a wall velocity", |st| {
+        st.motions.retain(|(id, _)| *id != w.id)
+    })?;
+    with_scene_mut(&w.sh, w.scene, |s| {
         s.walls[w.id].velocity = vel;
         Ok(())
     })
@@ -892,7 +1121,7 @@ fn fit_compaction(h: &mut SceneHandle, m: Map) -> RResult<Map> {
         Some(v) => Some((as_f64(v, "yield_stress")?, f64_or(&m, "hardening", 0.0)?)),
         None => None,
     };
-    let curve = with_output(&h.0, |o, _| {
+    let curve = with_output(&h.sh, h.idx, |o, _| {
         Ok(CompactionCurve {
             phi: o.column("packing_fraction")?,
             stress: o.column("stress")?,
@@ -905,7 +1134,9 @@ fn fit_compaction(h: &mut SceneHandle, m: Map) -> RResult<Map> {
     };
     let out_file = file.clone();
     let rep2 = rep.clone();
-    with_output(&h.0, move |o, _| rep2.save_ron(o.path_inside(&out_file)?))?;
+    with_output(&h.sh, h.idx, move |o, _| {
+        rep2.save_ron(o.path_inside(&out_file)?)
+    })?;
     let mut out = Map::new();
     let put = |out: &mut Map, k: &str, v: f64| {
         out.insert(k.into(), Dynamic::from(v));

@@ -66,6 +66,8 @@ pub struct Progress {
     pub fraction: Option<f64>,
     /// Extra text from the script's progress closure.
     pub message: String,
+    /// Which scene runs (`scene 2 `h1``), in a script with several or named scenes.
+    pub scene: Option<String>,
 }
 
 /// How a script ended.
@@ -127,13 +129,79 @@ pub(crate) struct Params {
     pub resolved: Vec<(String, String)>,
 }
 
-/// Everything a script's handles share.
-pub(crate) struct Shared {
-    pub scene: Option<Scene>,
+/// One scene of a script and what belongs to it alone: its observers, wall closures,
+/// progress closure and output directory. A script may build several scenes one after
+/// another; `scene(…)` closes the previous one (flushed, read-only from then on).
+pub(crate) struct SceneState {
+    /// 1-based number of the scene in the script.
+    pub number: usize,
+    /// `name` key of `scene(#{ … })`: the scene writes into `<out>/<name>/`.
+    pub name: Option<String>,
+    pub scene: Scene,
+    /// Created on the first output call or `run_until`.
     pub output: Option<Output>,
     pub every: Vec<Every>,
     pub motions: Vec<(usize, FnPtr)>,
     pub progress: Option<FnPtr>,
+    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
+    pub write_contacts: bool,
+    /// A later scene started: this one is read-only (its results can still be read).
+    pub closed: bool,
+    /// `run_until` was called on this scene (it has an entry in run.ron).
+    pub ran: bool,
+}
+
+impl SceneState {
+    pub fn new(number: usize, name: Option<String>, scene: Scene) -> SceneState {
+        SceneState {
+            number,
+            name,
+            scene,
+            output: None,
+            every: Vec::new(),
+            motions: Vec::new(),
+            progress: None,
+            write_contacts: false,
+            closed: false,
+            ran: false,
+        }
+    }
+
+    /// `scene 2 `h1``, or `scene 1` when unnamed: how messages name the scene.
+    pub fn label(&self) -> String {
+        match &self.name {
+            Some(n) => format!("scene {} `{n}`", self.number),
+            None => format!("scene {}", self.number),
+        }
+    }
+
+    /// The scene's output directory: `<out>/<name>/`, or `<out>/` itself when unnamed.
+    pub fn dir(&self, root: &Path) -> PathBuf {
+        match &self.name {
+            Some(n) => root.join(n),
+            None => root.to_path_buf(),
+        }
+    }
+
+    /// Flushes the output and makes the scene read-only.
+    pub fn close(&mut self) -> crate::Result<()> {
+        self.closed = true;
+        self.every.clear();
+        self.motions.clear();
+        self.progress = None;
+        match self.output.as_mut() {
+            Some(o) => o.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Everything a script's handles share.
+pub(crate) struct Shared {
+    /// The scenes built so far, in order; only the last one can be open.
+    pub scenes: Vec<SceneState>,
+    /// The output directory was prepared (emptiness check, `--force`).
+    pub root_ready: bool,
     pub params: Params,
     pub opts: RunOptions,
     pub out_dir: PathBuf,
@@ -144,10 +212,8 @@ pub(crate) struct Shared {
     pub failure: Option<ScriptError>,
     pub started: std::time::Instant,
     pub run_info: Option<RunInfo>,
-    /// `run_until` is stepping (a nested `run_until` is refused).
+    /// `run_until` is stepping (a nested `run_until` or a new scene is refused).
     pub running: bool,
-    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
-    pub write_contacts: bool,
 }
 
 impl Shared {
@@ -159,11 +225,8 @@ impl Shared {
         interrupt: Arc<AtomicBool>,
     ) -> Shared {
         Shared {
-            scene: None,
-            output: None,
-            every: Vec::new(),
-            motions: Vec::new(),
-            progress: None,
+            scenes: Vec::new(),
+            root_ready: false,
             params: Params {
                 sets: opts.sets.clone(),
                 resolved: Vec::new(),
@@ -177,8 +240,52 @@ impl Shared {
             started: std::time::Instant::now(),
             run_info: None,
             running: false,
-            write_contacts: false,
         }
+    }
+
+    /// The scene built last (the one that runs).
+    pub fn current(&self) -> Option<&SceneState> {
+        self.scenes.last()
+    }
+
+    /// Prepares the output directory once (refusing a non-empty one unless `--force`).
+    pub fn prepare_root(&mut self) -> crate::Result<()> {
+        if !self.root_ready {
+            crate::io::atomic::prepare_output_dir(&self.out_dir, self.opts.force)?;
+            self.root_ready = true;
+        }
+        Ok(())
+    }
+
+    /// Records the end of the run in run.ron: status, wall time and, per scene, the
+    /// steps made and the time spent in each stage.
+    fn finish(&mut self, status: crate::io::run_info::RunStatus) {
+        let wall = self.started.elapsed().as_secs_f64();
+        for st in self.scenes.iter_mut() {
+            if let Some(o) = st.output.as_mut() {
+                let _ = o.flush();
+            }
+        }
+        let Some(info) = self.run_info.as_mut() else {
+            return;
+        };
+        info.status = status;
+        info.wall_time_s = wall;
+        for st in self.scenes.iter().filter(|s| s.ran) {
+            let times: Vec<(String, String)> = stage_times(&st.scene)
+                .into_iter()
+                .map(|(name, t)| (format!("time in {name} (s)"), format!("{t:.3}")))
+                .collect();
+            if let Some(e) = info.scenes.iter_mut().find(|e| e.number == st.number) {
+                e.steps = st.scene.step_count;
+                e.plan.details.extend(times.iter().cloned());
+            }
+            // The top-level plan is the first scene's that ran, as for a one-scene script.
+            if info.scenes.first().map(|e| e.number) == Some(st.number) {
+                info.plan.details.extend(times);
+            }
+        }
+        let _ = info.write(&self.out_dir);
     }
 }
 
@@ -350,21 +457,6 @@ pub fn run(
             }
         };
     let mut sh = shared.borrow_mut();
-    let finish = |sh: &mut Shared, status: crate::io::run_info::RunStatus| {
-        let wall = sh.started.elapsed().as_secs_f64();
-        let stages = sh.scene.as_ref().map(stage_times).unwrap_or_default();
-        if let (Some(out), Some(info)) = (sh.output.as_mut(), sh.run_info.as_mut()) {
-            info.status = status;
-            info.wall_time_s = wall;
-            for (name, t) in stages {
-                info.plan
-                    .details
-                    .push((format!("time in {name} (s)"), format!("{t:.3}")));
-            }
-            let _ = out.flush();
-            let _ = info.write(out.dir());
-        }
-    };
     match result {
         Ok(()) => {
             if plan_only {
@@ -373,18 +465,19 @@ pub fn run(
             // A run failure the script caught with try/catch still fails the run.
             if let Some(f) = sh.failure.take() {
                 let status = crate::io::run_info::RunStatus::Failed(f.message().to_string());
-                finish(&mut sh, status);
+                sh.finish(status);
                 return Err(f);
             }
-            if let Some(out) = sh.output.as_mut() {
-                out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
+            for st in sh.scenes.iter_mut() {
+                if let Some(out) = st.output.as_mut() {
+                    out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
+                }
             }
-            finish(&mut sh, crate::io::run_info::RunStatus::Finished);
-            let steps = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+            sh.finish(crate::io::run_info::RunStatus::Finished);
             Ok(Outcome::Finished {
-                steps,
-                stages: sh.scene.as_ref().map(stage_times).unwrap_or_default(),
-                out_dir: sh.output.as_ref().map(|o| o.dir().to_path_buf()),
+                steps: sh.scenes.iter().map(|s| s.scene.step_count).sum(),
+                stages: total_stage_times(sh.scenes.iter().map(|s| &s.scene)),
+                out_dir: sh.root_ready.then(|| sh.out_dir.clone()),
             })
         }
         Err(e) => {
@@ -393,7 +486,7 @@ pub fn run(
                     return Ok(Outcome::Planned);
                 }
                 if tok.to_string() == INTERRUPTED && sh.failure.is_none() {
-                    let step = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+                    let step = sh.current().map(|s| s.scene.step_count).unwrap_or(0);
                     sh.failure = Some(ScriptError::Interrupted(format!(
                         "stopped by the user (Ctrl-C) at step {step}"
                     )));
@@ -406,14 +499,35 @@ pub fn run(
                     }
                     other => crate::io::run_info::RunStatus::Failed(other.message().to_string()),
                 };
-                finish(&mut sh, status);
+                sh.finish(status);
                 return Err(f);
             }
             let msg = fmt(&e);
-            finish(&mut sh, crate::io::run_info::RunStatus::Failed(msg.clone()));
+            sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
     }
+}
+
+/// Seconds per stage summed over several scenes, in pipeline order.
+fn total_stage_times<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = Vec::new();
+    for s in scenes {
+        for (name, t) in stage_times(s) {
+            match out.iter_mut().find(|(n, _)| *n == name) {
+                Some(e) => e.1 += t,
+                None => out.push((name, t)),
+            }
+        }
+    }
+    let order = |n: &str| {
+        crate::scene::Stage::ALL
+            .iter()
+            .position(|st| st.name() == n)
+            .unwrap_or(usize::MAX)
+    };
+    out.sort_by_key(|(n, _)| order(n));
+    out
 }
 
 /// Seconds spent in each stage that ran.
