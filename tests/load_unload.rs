@@ -102,7 +102,7 @@ fn check_path(r: &Run) -> (f64, f64) {
     // overshoot by more than a step's rise, well below 2 % (measured < 0.2 %).
     let f0 = hold[0][ff];
     assert!(
-        f0 >= TARGET && f0 < 1.02 * TARGET,
+        (TARGET..1.02 * TARGET).contains(&f0),
         "F̄ = {f0} N/m at the end of loading"
     );
     // Hold: the raw force rings by up to ~2 % when the wall stops (node contacts
