@@ -130,7 +130,7 @@ print(`permanent set: ${set} m (${set / D * 100.0} % of D)`);
 
 s.plot(#{
     file: "loop.png",
-    title: `Load–unload, σy = ${yield_stress} Pa, H = ${H} Pa: permanent set ${set} m`,
+    title: `Load–unload of one disc: permanent set ${(set * 1.0e6).round() / 1.0e6} m`,
     x_label: "top wall displacement (m)",
     y_label: "top wall force (N/m)",
     series: [#{ label: "top wall", x: s.history("displacement"), y: s.history("wall_top_fy") }],
