@@ -41,6 +41,7 @@ fn main() -> mpmcd::Result<()> {
         parameters: Vec::new(),
         threads: 1,
         run_until_index: 0,
+        scene: 0,
         stage_end: false,
         every: vec![(5e-6, 2e-5)],
         checkpoint_every: None,
