@@ -8,12 +8,13 @@
 //! the last step's report, the solver settings and materials (to check that the script
 //! rebuilt the same scene), and the run's own state: the `every` observers' next due
 //! times, the number of history rows written, the wall time so far, which `run_until`
-//! call was running. The per-body solver workspace is not saved: it is rebuilt from
-//! the points at the start of every step.
+//! call was running and in which scene. The per-body solver workspace is not saved: it
+//! is rebuilt from the points at the start of every step.
 //!
 //! Files, in `DIR/checkpoint/`: `latest.ckpt` (the last one written) and
-//! `run_until_NNN.ckpt` (the state when `run_until` call NNN ended, so that a script
-//! with several stages resumes each stage's script code on the same state).
+//! `run_until_NNN.ckpt` (the state when `run_until` call NNN of the script, counted over
+//! all its scenes, ended, so that a script with several stages or scenes resumes each
+//! stage's script code on the same state).
 //!
 //! Format: the magic `MPMCDCKP`, a format number (u32 LE), the mpmcd version (u32 LE
 //! length, UTF-8), the body length (u64 LE), the body (postcard, a compact binary serde
@@ -44,7 +45,7 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const LATEST_FILE: &str = "latest.ckpt";
 const MAGIC: &[u8; 8] = b"MPMCDCKP";
 /// Layout number of the body; bumped whenever a saved struct changes.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 
 /// Key of a warm-start impulse: (partner a, body b, boundary marker), see [`Contact::key`].
 type WarmKey = (i64, usize, usize);
@@ -110,8 +111,10 @@ pub struct RunState {
     pub parameters: Vec<(String, String)>,
     /// Worker threads of the run.
     pub threads: usize,
-    /// Which `run_until` call (0-based) was running.
+    /// Which `run_until` call (0-based, counted over all scenes of the script) was running.
     pub run_until_index: usize,
+    /// Index (0-based) of the scene that call ran, in a script with several scenes.
+    pub scene: usize,
     /// Written when that `run_until` ended (its closure returned true).
     pub stage_end: bool,
     /// `(interval, next due time)` of each `every` observer (s).
@@ -459,6 +462,7 @@ mod tests {
             parameters: vec![("E".into(), "1000000.0".into())],
             threads: 1,
             run_until_index: 0,
+            scene: 0,
             stage_end: false,
             every: vec![(1e-5, 3e-5)],
             checkpoint_every: None,

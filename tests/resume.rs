@@ -424,3 +424,118 @@ s.run_until(|st| st.step >= 10);
     assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
     assert_eq!(history_without_wall_s(&done).0, before);
 }
+
+/// Two named scenes (scene `a` in two stages, then scene `b`, whose wall speed is read
+/// from `a`'s history), each writing into its own folder, and a plot of both histories
+/// at the end. Resuming in `b` must replay `a`'s two `run_until` calls from their end
+/// checkpoints (calls 0 and 1; `b`'s is call 2), leave `a/` as it was and continue `b/`.
+const TWO_SCENES: &str = r#"
+let speeds = [];
+let curves = [];
+for name in ["a", "b"] {
+    let mat = elastic(#{ young: if name == "a" { 1.0e6 } else { 2.0e6 }, poisson: 0.3 });
+    let s = scene(#{ name: name, cell: 0.01, dt: 1.0e-4 });
+    s.add_disc(#{ center: [0.0, 0.05], radius: 0.05, material: mat });
+    s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0] });
+    let top = s.add_wall(#{ point: [0.0, 0.1], normal: [0.0, -1.0] });
+    let v = if speeds.is_empty() { -0.02 } else { speeds[0] };
+    top.velocity = [0.0, v];
+    s.every(1.0e-4, |st| st.record(#{ f: top.normal_force, ke: st.kinetic_energy,
+        travel: top.travel }));
+    s.every(5.0e-3, |st| st.write_vtk());
+    if name == "a" {
+        s.run_until(|st| st.step >= 100);
+        // Script state between the stages: the second stage loads twice as fast.
+        top.velocity = [0.0, 2.0 * v];
+        s.run_until(|st| st.step >= 200);
+        // Scene b's speed comes from a's end state.
+        speeds.push(-0.02 - 1.0e-7 * s.history("f")[-1].abs());
+        s.write_vtk();
+    } else {
+        s.run_until(|st| st.step >= 600);
+        s.write_vtk();
+    }
+    curves.push(#{ label: name, x: s.history("travel"), y: s.history("f") });
+}
+plot(#{ file: "f.png", x_label: "travel (m)", y_label: "f (N/m)", series: curves });
+"#;
+
+/// The history and VTK series of one scene folder equal the reference's (as in
+/// [`assert_same_output`], frames at the interruption step `extra` apart).
+fn assert_same_scene_folder(reference: &Path, resumed: &Path, extra: &[u64]) {
+    let (a, _) = history_without_wall_s(reference);
+    let (b, wall) = history_without_wall_s(resumed);
+    assert!(a.lines().count() > 10, "{a}");
+    assert!(a == b, "{}: histories differ", resumed.display());
+    assert!(wall.windows(2).all(|w| w[1] >= w[0]), "{wall:?}");
+    for name in ["particles", "walls"] {
+        let ea = pvd_entries(reference, name);
+        let eb = pvd_entries(resumed, name);
+        assert!(ea.len() >= 2, "{name}: {ea:?}");
+        let mut ib = eb.iter().filter(|e| !extra.contains(&e.step));
+        for e in &ea {
+            let f = ib.next().unwrap_or_else(|| panic!("{name}: {e:?} missing"));
+            assert_eq!(e, f, "{name}");
+            let x = std::fs::read(reference.join(&e.file)).unwrap();
+            let y = std::fs::read(resumed.join(&f.file)).unwrap();
+            assert!(x == y, "{name}: {} differs", e.file);
+        }
+        assert!(ib.next().is_none(), "{name}: extra frames {eb:?}");
+    }
+}
+
+#[test]
+fn second_of_two_scenes_stopped_by_ctrl_c_resumes_to_the_same_histories() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = write_script(dir.path(), TWO_SCENES);
+    let reference = dir.path().join("reference");
+    run(&script, &reference);
+    // The checkpoints of both scenes are in the run's own checkpoint folder.
+    for k in 0..3 {
+        assert!(
+            mpmcd::checkpoint::stage_end_path(&reference, k).exists(),
+            "{k}"
+        );
+    }
+    assert!(!reference.join("a").join("checkpoint").exists());
+
+    let out = dir.path().join("stopped");
+    let mut child = spawn(&script, &out);
+    // Stopped in scene b after its second snapshot (step 50 of 600).
+    wait_for(&mut child, Duration::from_secs(60), || {
+        pvd_frames(&out.join("b")) >= 2
+    });
+    signal(&child, "-INT");
+    let o = wait_exit(child);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let step = err
+        .split("at step ")
+        .nth(1)
+        .and_then(|s| s.split(';').next())
+        .and_then(|s| s.trim().parse::<u64>().ok())
+        .unwrap_or_else(|| panic!("{err}"));
+    let ck = mpmcd::checkpoint::read(&mpmcd::checkpoint::latest_path(&out)).unwrap();
+    assert_eq!((ck.run.scene, ck.run.run_until_index), (1, 2));
+    assert_eq!(ck.scene.step_count, step);
+    let a_before = std::fs::read(out.join("a").join("history.csv")).unwrap();
+
+    let r = resume(&out);
+    assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
+    // Scene a's folder is left as the interrupted run wrote it, and equals the reference.
+    assert_eq!(
+        std::fs::read(out.join("a").join("history.csv")).unwrap(),
+        a_before
+    );
+    assert_same_scene_folder(&reference.join("a"), &out.join("a"), &[]);
+    let listed: Vec<u64> = pvd_entries(&reference.join("b"), "particles")
+        .iter()
+        .map(|e| e.step)
+        .collect();
+    let extra: Vec<u64> = [step].into_iter().filter(|s| !listed.contains(s)).collect();
+    assert_same_scene_folder(&reference.join("b"), &out.join("b"), &extra);
+    assert!(out.join("f.png").is_file());
+    let info = mpmcd::io::run_info::RunInfo::read(&out).unwrap();
+    assert_eq!(info.status, mpmcd::io::RunStatus::Finished);
+    assert_eq!(info.scenes.len(), 2);
+}

@@ -68,6 +68,8 @@ pub struct Progress {
     pub fraction: Option<f64>,
     /// Extra text from the script's progress closure.
     pub message: String,
+    /// Which scene runs (`scene 2 `h1``), in a script with several or named scenes.
+    pub scene: Option<String>,
 }
 
 /// How a script ended.
@@ -129,13 +131,83 @@ pub(crate) struct Params {
     pub resolved: Vec<(String, String)>,
 }
 
-/// Everything a script's handles share.
-pub(crate) struct Shared {
-    pub scene: Option<Scene>,
+/// One scene of a script and what belongs to it alone: its observers, wall closures,
+/// progress closure and output directory. A script may build several scenes one after
+/// another; `scene(…)` closes the previous one (flushed, read-only from then on).
+pub(crate) struct SceneState {
+    /// 1-based number of the scene in the script.
+    pub number: usize,
+    /// `name` key of `scene(#{ … })`: the scene writes into `<out>/<name>/`.
+    pub name: Option<String>,
+    pub scene: Scene,
+    /// Created on the first output call or `run_until`.
     pub output: Option<Output>,
     pub every: Vec<Every>,
     pub motions: Vec<(usize, FnPtr)>,
     pub progress: Option<FnPtr>,
+    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
+    pub write_contacts: bool,
+    /// A later scene started: this one is read-only (its results can still be read).
+    pub closed: bool,
+    /// `run_until` was called on this scene (it has an entry in run.ron).
+    pub ran: bool,
+    /// `--resume`: the scene's `history.csv` as the interrupted run left it, cut at each
+    /// restored checkpoint.
+    pub on_disk: Option<History>,
+}
+
+impl SceneState {
+    pub fn new(number: usize, name: Option<String>, scene: Scene) -> SceneState {
+        SceneState {
+            number,
+            name,
+            scene,
+            output: None,
+            every: Vec::new(),
+            motions: Vec::new(),
+            progress: None,
+            write_contacts: false,
+            closed: false,
+            ran: false,
+            on_disk: None,
+        }
+    }
+
+    /// `scene 2 `h1``, or `scene 1` when unnamed: how messages name the scene.
+    pub fn label(&self) -> String {
+        match &self.name {
+            Some(n) => format!("scene {} `{n}`", self.number),
+            None => format!("scene {}", self.number),
+        }
+    }
+
+    /// The scene's output directory: `<out>/<name>/`, or `<out>/` itself when unnamed.
+    pub fn dir(&self, root: &Path) -> PathBuf {
+        match &self.name {
+            Some(n) => root.join(n),
+            None => root.to_path_buf(),
+        }
+    }
+
+    /// Flushes the output and makes the scene read-only.
+    pub fn close(&mut self) -> crate::Result<()> {
+        self.closed = true;
+        self.every.clear();
+        self.motions.clear();
+        self.progress = None;
+        match self.output.as_mut() {
+            Some(o) => o.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Everything a script's handles share.
+pub(crate) struct Shared {
+    /// The scenes built so far, in order; only the last one can be open.
+    pub scenes: Vec<SceneState>,
+    /// The output directory was prepared (emptiness check, `--force`).
+    pub root_ready: bool,
     pub params: Params,
     pub opts: RunOptions,
     pub out_dir: PathBuf,
@@ -146,10 +218,8 @@ pub(crate) struct Shared {
     pub failure: Option<ScriptError>,
     pub started: std::time::Instant,
     pub run_info: Option<RunInfo>,
-    /// `run_until` is stepping (a nested `run_until` is refused).
+    /// `run_until` is stepping (a nested `run_until` or a new scene is refused).
     pub running: bool,
-    /// Write `contacts.pvd` with each VTK snapshot (`s.write_contacts = true`).
-    pub write_contacts: bool,
     /// Checkpoints and `--resume`.
     pub ckpt: Ckpt,
     /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
@@ -164,8 +234,14 @@ pub(crate) struct Ckpt {
     pub every: Option<f64>,
     /// Simulated time when the next periodic checkpoint is due (with `every`).
     pub next: f64,
-    /// `run_until` calls started so far.
+    /// `run_until` calls started so far, over all scenes of the script.
     pub calls: usize,
+    /// Index of the scene whose `run_until` ran last (a new scene restarts the
+    /// `checkpoint_every` schedule from its own time).
+    pub scene: Option<usize>,
+    /// This run is a `--resume` (kept after the checkpoint was reached: the scenes
+    /// after it replace what the interrupted run left in their folders).
+    pub resuming: bool,
     /// `--resume`: set until the checkpoint's `run_until` call is reached.
     pub resume: Option<Resume>,
 }
@@ -173,8 +249,6 @@ pub(crate) struct Ckpt {
 /// What `--resume` restores.
 pub(crate) struct Resume {
     pub latest: Checkpoint,
-    /// `history.csv` as found in the output directory.
-    pub on_disk: Option<History>,
 }
 
 impl Shared {
@@ -186,11 +260,8 @@ impl Shared {
         interrupt: Arc<AtomicBool>,
     ) -> Shared {
         Shared {
-            scene: None,
-            output: None,
-            every: Vec::new(),
-            motions: Vec::new(),
-            progress: None,
+            scenes: Vec::new(),
+            root_ready: false,
             params: Params {
                 sets: opts.sets.clone(),
                 resolved: Vec::new(),
@@ -204,10 +275,56 @@ impl Shared {
             started: std::time::Instant::now(),
             run_info: None,
             running: false,
-            write_contacts: false,
             ckpt: Ckpt::default(),
             defer_interrupt: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// The scene built last (the one that runs).
+    pub fn current(&self) -> Option<&SceneState> {
+        self.scenes.last()
+    }
+
+    /// Prepares the output directory once (refusing a non-empty one unless `--force`).
+    pub fn prepare_root(&mut self) -> crate::Result<()> {
+        if !self.root_ready {
+            crate::io::atomic::prepare_output_dir(&self.out_dir, self.opts.force)?;
+            // A fresh run must not leave an earlier run's checkpoints behind.
+            checkpoint::clear(&self.out_dir)?;
+            self.root_ready = true;
+        }
+        Ok(())
+    }
+
+    /// Records the end of the run in run.ron: status, wall time and, per scene, the
+    /// steps made and the time spent in each stage.
+    fn finish(&mut self, status: crate::io::run_info::RunStatus) {
+        let wall = self.started.elapsed().as_secs_f64();
+        for st in self.scenes.iter_mut() {
+            if let Some(o) = st.output.as_mut() {
+                let _ = o.flush();
+            }
+        }
+        let Some(info) = self.run_info.as_mut() else {
+            return;
+        };
+        info.status = status;
+        info.wall_time_s = wall;
+        for st in self.scenes.iter().filter(|s| s.ran) {
+            let times: Vec<(String, String)> = stage_times(&st.scene)
+                .into_iter()
+                .map(|(name, t)| (format!("time in {name} (s)"), format!("{t:.3}")))
+                .collect();
+            if let Some(e) = info.scenes.iter_mut().find(|e| e.number == st.number) {
+                e.steps = st.scene.step_count;
+                e.plan.details.extend(times.iter().cloned());
+            }
+            // The top-level plan is the first scene's that ran, as for a one-scene script.
+            if info.scenes.first().map(|e| e.number) == Some(st.number) {
+                info.plan.details.extend(times);
+            }
+        }
+        let _ = info.write(&self.out_dir);
     }
 }
 
@@ -337,11 +454,7 @@ pub fn resume(
         .unwrap_or_else(|| default_out_dir(&opts.script));
     let latest = checkpoint::read(&checkpoint::latest_path(&dir))
         .map_err(|e| ScriptError::Usage(e.to_string()))?;
-    let r = Resume {
-        latest,
-        on_disk: None,
-    };
-    run_with(opts, Some(r), sink, interrupt)
+    run_with(opts, Some(Resume { latest }), sink, interrupt)
 }
 
 fn run_with(
@@ -382,7 +495,13 @@ fn run_with(
         sink,
         interrupt,
     )));
-    shared.borrow_mut().ckpt.resume = resume;
+    {
+        let mut b = shared.borrow_mut();
+        // The interrupted run's directory is reused as it is (no emptiness check).
+        b.ckpt.resuming = resume.is_some();
+        b.root_ready = resume.is_some();
+        b.ckpt.resume = resume;
+    }
     let engine = build_engine(&shared, &limits);
     let fmt = |e: &EvalAltResult| {
         errors::format_error(&opts.script, e, Some(&engine), &limits, Some(&text))
@@ -412,21 +531,6 @@ fn run_with(
             }
         };
     let mut sh = shared.borrow_mut();
-    let finish = |sh: &mut Shared, status: crate::io::run_info::RunStatus| {
-        let wall = sh.started.elapsed().as_secs_f64();
-        let stages = sh.scene.as_ref().map(stage_times).unwrap_or_default();
-        if let (Some(out), Some(info)) = (sh.output.as_mut(), sh.run_info.as_mut()) {
-            info.status = status;
-            info.wall_time_s = wall;
-            for (name, t) in stages {
-                info.plan
-                    .details
-                    .push((format!("time in {name} (s)"), format!("{t:.3}")));
-            }
-            let _ = out.flush();
-            let _ = info.write(out.dir());
-        }
-    };
     match result {
         Ok(()) => {
             if plan_only {
@@ -435,7 +539,7 @@ fn run_with(
             // A run failure the script caught with try/catch still fails the run.
             if let Some(f) = sh.failure.take() {
                 let status = crate::io::run_info::RunStatus::Failed(f.message().to_string());
-                finish(&mut sh, status);
+                sh.finish(status);
                 return Err(f);
             }
             if let Some(r) = sh.ckpt.resume.as_ref() {
@@ -445,15 +549,16 @@ fn run_with(
                     r.latest.run.run_until_index
                 )));
             }
-            if let Some(out) = sh.output.as_mut() {
-                out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
+            for st in sh.scenes.iter_mut() {
+                if let Some(out) = st.output.as_mut() {
+                    out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
+                }
             }
-            finish(&mut sh, crate::io::run_info::RunStatus::Finished);
-            let steps = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+            sh.finish(crate::io::run_info::RunStatus::Finished);
             Ok(Outcome::Finished {
-                steps,
-                stages: sh.scene.as_ref().map(stage_times).unwrap_or_default(),
-                out_dir: sh.output.as_ref().map(|o| o.dir().to_path_buf()),
+                steps: sh.scenes.iter().map(|s| s.scene.step_count).sum(),
+                stages: total_stage_times(sh.scenes.iter().map(|s| &s.scene)),
+                out_dir: sh.root_ready.then(|| sh.out_dir.clone()),
             })
         }
         Err(e) => {
@@ -462,7 +567,7 @@ fn run_with(
                     return Ok(Outcome::Planned);
                 }
                 if tok.to_string() == INTERRUPTED && sh.failure.is_none() {
-                    let step = sh.scene.as_ref().map(|s| s.step_count).unwrap_or(0);
+                    let step = sh.current().map(|s| s.scene.step_count).unwrap_or(0);
                     sh.failure = Some(ScriptError::Interrupted(format!(
                         "stopped by the user (Ctrl-C) at step {step}"
                     )));
@@ -475,14 +580,35 @@ fn run_with(
                     }
                     other => crate::io::run_info::RunStatus::Failed(other.message().to_string()),
                 };
-                finish(&mut sh, status);
+                sh.finish(status);
                 return Err(f);
             }
             let msg = fmt(&e);
-            finish(&mut sh, crate::io::run_info::RunStatus::Failed(msg.clone()));
+            sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
     }
+}
+
+/// Seconds per stage summed over several scenes, in pipeline order.
+fn total_stage_times<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String, f64)> {
+    let mut out: Vec<(String, f64)> = Vec::new();
+    for s in scenes {
+        for (name, t) in stage_times(s) {
+            match out.iter_mut().find(|(n, _)| *n == name) {
+                Some(e) => e.1 += t,
+                None => out.push((name, t)),
+            }
+        }
+    }
+    let order = |n: &str| {
+        crate::scene::Stage::ALL
+            .iter()
+            .position(|st| st.name() == n)
+            .unwrap_or(usize::MAX)
+    };
+    out.sort_by_key(|(n, _)| order(n));
+    out
 }
 
 /// Seconds spent in each stage that ran.
@@ -501,29 +627,56 @@ pub(crate) fn terminate<T>(token: &str) -> Result<T, Box<EvalAltResult>> {
     )))
 }
 
-/// Creates the output on first use: a fresh directory (checkpoints of an earlier run
-/// removed), or on `--resume` the interrupted run's, reopened at the checkpoint's step.
-pub(crate) fn open_output(b: &mut Shared) -> crate::Result<Output> {
-    if let Some(r) = b.ckpt.resume.as_mut() {
-        let (out, on_disk) = Output::reopen(&b.out_dir, r.latest.scene.step_count)?;
-        r.on_disk = on_disk;
+/// Creates the output of scene `idx` on first use, in its folder (the run's directory
+/// prepared by [`Shared::prepare_root`]). On `--resume`, the interrupted run's folders
+/// are reopened: a scene before the checkpoint's is finished and its files are kept
+/// whole (flushing stays held: the replay writes the same rows and frames again); the
+/// checkpoint's scene is cut at the checkpoint's step; a scene after it starts afresh.
+pub(crate) fn open_output(b: &mut Shared, idx: usize) -> crate::Result<Output> {
+    let st = &b.scenes[idx];
+    let dir = st.dir(&b.out_dir);
+    let named = st.name.is_some();
+    if let Some(r) = b.ckpt.resume.as_ref() {
+        let at = r.latest.run.scene;
+        if idx > at {
+            return Err(crate::Error::Scene(format!(
+                "--resume: the script built {} before reaching the checkpoint's run_until \
+                 call in scene {}: the run cannot be continued",
+                st.label(),
+                at + 1
+            )));
+        }
+        let step = if idx < at {
+            u64::MAX
+        } else {
+            r.latest.scene.step_count
+        };
+        let (out, on_disk) = Output::reopen(&dir, step)?;
+        b.scenes[idx].on_disk = on_disk;
         return Ok(out);
     }
-    let out = Output::create(&b.out_dir, b.opts.force)?;
-    checkpoint::clear(&b.out_dir)?;
-    Ok(out)
+    // A named scene's own folder is prepared like the run's (a leftover of an earlier
+    // run needs --force; after a resumed checkpoint, the interrupted run's is replaced).
+    let force = b.opts.force || b.ckpt.resuming;
+    if named {
+        Output::create(&dir, force)
+    } else {
+        Output::open(&dir)
+    }
 }
 
-/// Writes a checkpoint of the run as it stands (between steps): `history.csv` is
-/// flushed first, so that it holds every row the checkpoint counts. Nothing is written
-/// while `--resume` replays the script up to its checkpoint.
-pub(crate) fn write_checkpoint(sh: &SharedRef, stage_end: bool) -> crate::Result<()> {
+/// Writes a checkpoint of scene `idx` as it stands (between steps) into
+/// `<out>/checkpoint/`: its `history.csv` is flushed first, so that it holds every row
+/// the checkpoint counts. Nothing is written while `--resume` replays the script up to
+/// its checkpoint.
+pub(crate) fn write_checkpoint(sh: &SharedRef, idx: usize, stage_end: bool) -> crate::Result<()> {
     let mut b = sh.borrow_mut();
     let b = &mut *b;
     if b.ckpt.resume.is_some() {
         return Ok(());
     }
-    let (Some(scene), Some(out)) = (b.scene.as_ref(), b.output.as_mut()) else {
+    let st = &mut b.scenes[idx];
+    let Some(out) = st.output.as_mut() else {
         return Ok(());
     };
     out.flush()?;
@@ -538,27 +691,30 @@ pub(crate) fn write_checkpoint(sh: &SharedRef, stage_end: bool) -> crate::Result
         parameters: b.params.resolved.clone(),
         threads: b.opts.threads,
         run_until_index: b.ckpt.calls.saturating_sub(1),
+        scene: idx,
         stage_end,
-        every: b.every.iter().map(|e| (e.interval, e.next)).collect(),
+        every: st.every.iter().map(|e| (e.interval, e.next)).collect(),
         checkpoint_every: b.ckpt.every.map(|iv| (iv, b.ckpt.next)),
         history_rows: out.history().len(),
         wall_s: out.wall_seconds(),
-        write_contacts: b.write_contacts,
+        write_contacts: st.write_contacts,
     };
-    checkpoint::write(out.dir(), &run, scene)?;
+    checkpoint::write(&b.out_dir, &run, &st.scene)?;
     out.frames_since_checkpoint = 0;
     Ok(())
 }
 
-/// The periodic checkpoint, between steps: after each VTK snapshot by default, or every
-/// `s.checkpoint_every` seconds of simulated time when set (0: none).
-pub(crate) fn maybe_checkpoint(sh: &SharedRef) -> crate::Result<()> {
+/// The periodic checkpoint of scene `idx`, between steps: after each VTK snapshot by
+/// default, or every `s.checkpoint_every` seconds of simulated time when set (0: none).
+pub(crate) fn maybe_checkpoint(sh: &SharedRef, idx: usize) -> crate::Result<()> {
     let due = {
         let mut b = sh.borrow_mut();
         let b = &mut *b;
-        let (Some(scene), Some(out)) = (b.scene.as_ref(), b.output.as_ref()) else {
+        let st = &b.scenes[idx];
+        let Some(out) = st.output.as_ref() else {
             return Ok(());
         };
+        let scene = &st.scene;
         match b.ckpt.every {
             None => out.frames_since_checkpoint > 0,
             Some(iv) if iv > 0.0 => {
@@ -577,48 +733,49 @@ pub(crate) fn maybe_checkpoint(sh: &SharedRef) -> crate::Result<()> {
         }
     };
     if due {
-        write_checkpoint(sh, false)
+        write_checkpoint(sh, idx, false)
     } else {
         Ok(())
     }
 }
 
-/// Called when `run_until` starts, after the output exists: counts the call and, on
-/// `--resume`, puts a checkpointed state into the scene. Before the checkpoint's own
-/// `run_until` call, that is the state at the end of the call (so that the script code
-/// between stages sees what it saw), and the call returns at once (`true`); at that
-/// call, the checkpoint itself, after which the run continues (`false` unless the
-/// checkpoint was written at the end of the call).
-pub(crate) fn at_run_until(sh: &SharedRef) -> crate::Result<bool> {
+/// Called when `run_until` of scene `idx` starts, after its output exists: counts the
+/// call (over all scenes of the script) and, on `--resume`, puts a checkpointed state
+/// into the scene. Before the checkpoint's own `run_until` call, that is the state at
+/// the end of the call (so that the script code between stages, and later scenes, see
+/// what they saw), and the call returns at once (`true`); at that call, the checkpoint
+/// itself, after which the run continues (`false` unless the checkpoint was written at
+/// the end of the call).
+pub(crate) fn at_run_until(sh: &SharedRef, idx: usize) -> crate::Result<bool> {
     let mut b = sh.borrow_mut();
     let b = &mut *b;
     let index = b.ckpt.calls;
     b.ckpt.calls += 1;
+    // A later scene restarts the `checkpoint_every` schedule from its own time (each
+    // scene's clock starts at 0).
+    if b.ckpt.scene.is_some_and(|p| p != idx) {
+        if let Some(iv) = b.ckpt.every {
+            b.ckpt.next = b.scenes[idx].scene.time + iv;
+        }
+    }
+    b.ckpt.scene = Some(idx);
     let Some(k) = b.ckpt.resume.as_ref().map(|r| r.latest.run.run_until_index) else {
         return Ok(false);
     };
     if index < k {
         let ck = checkpoint::read(&checkpoint::stage_end_path(&b.out_dir, index))?;
-        let r = b.ckpt.resume.take().expect("resuming");
-        let res = apply_checkpoint(b, ck, r.on_disk.as_ref(), false);
-        b.ckpt.resume = Some(r);
-        res?;
+        apply_checkpoint(b, idx, ck, false)?;
         return Ok(true);
     }
     let r = b.ckpt.resume.take().expect("resuming");
     let stage_end = r.latest.run.stage_end;
-    apply_checkpoint(b, r.latest, r.on_disk.as_ref(), true)?;
+    apply_checkpoint(b, idx, r.latest, true)?;
     Ok(stage_end)
 }
 
-/// Restores `ck` into the scene, the observers and the output (see [`at_run_until`]);
-/// `last`: the final checkpoint, after which `history.csv` is rewritten.
-fn apply_checkpoint(
-    b: &mut Shared,
-    ck: Checkpoint,
-    on_disk: Option<&History>,
-    last: bool,
-) -> crate::Result<()> {
+/// Restores `ck` into scene `idx`, its observers and its output (see [`at_run_until`]);
+/// `last`: the final checkpoint, after which its `history.csv` is rewritten.
+fn apply_checkpoint(b: &mut Shared, idx: usize, ck: Checkpoint, last: bool) -> crate::Result<()> {
     let changed = |what: &str| {
         Err(crate::Error::Scene(format!(
             "--resume: {what} differ from the checkpoint's: the run cannot be continued"
@@ -630,31 +787,35 @@ fn apply_checkpoint(
     if ck.run.parameters != b.params.resolved {
         return changed("the script's parameters");
     }
-    let same_every = ck.run.every.len() == b.every.len()
+    if ck.run.scene != idx {
+        return changed("the scenes of the script");
+    }
+    let st = &mut b.scenes[idx];
+    let same_every = ck.run.every.len() == st.every.len()
         && ck
             .run
             .every
             .iter()
-            .zip(&b.every)
+            .zip(&st.every)
             .all(|((iv, _), e)| iv.to_bits() == e.interval.to_bits());
     if !same_every {
         return changed("the `every` observers");
     }
-    let (Some(scene), Some(out)) = (b.scene.as_mut(), b.output.as_mut()) else {
+    let Some(out) = st.output.as_mut() else {
         return changed("the scene and output");
     };
-    checkpoint::restore(scene, ck.scene)?;
-    for ((_, next), e) in ck.run.every.iter().zip(b.every.iter_mut()) {
+    checkpoint::restore(&mut st.scene, ck.scene)?;
+    for ((_, next), e) in ck.run.every.iter().zip(st.every.iter_mut()) {
         e.next = *next;
     }
     if let Some((iv, next)) = ck.run.checkpoint_every {
         b.ckpt.every = Some(iv);
         b.ckpt.next = next;
     }
-    b.write_contacts = ck.run.write_contacts;
+    st.write_contacts = ck.run.write_contacts;
     out.write_contacts = ck.run.write_contacts;
     let empty = History::new(out.dir().join("history.csv"));
-    let full = on_disk.unwrap_or(&empty);
+    let full = st.on_disk.as_ref().unwrap_or(&empty);
     out.set_history(checkpoint::history_prefix(full, ck.run.history_rows)?);
     out.set_wall_seconds(ck.run.wall_s);
     if last {
