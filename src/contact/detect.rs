@@ -206,8 +206,14 @@ fn markers_on_boundary(
     }
 }
 
-/// Candidate contacts between bodies whose node patches overlap, each body's markers on
-/// the other's boundary.
+/// Candidate contacts between bodies whose node patches overlap: the markers of one body
+/// of each pair on the other's boundary polyline.
+///
+/// Why one way only: with the markers of both bodies, a flat contact of L cells carries
+/// about 2L nearly dependent constraints; NLGS needed 370 sweeps per step on a 30-disc
+/// compaction (30 one way) and the contact solve cost as much as the factorisation.
+/// Markers of the smaller body, because its boundary bends more: the larger body's
+/// polyline between two of its contact markers would let a small body's corner in.
 pub fn body_contacts(
     bodies: &[Body],
     solvers: &[BodySolver],
@@ -221,8 +227,16 @@ pub fn body_contacts(
         .par_iter()
         .map(|&(i, j)| {
             let mut out = Vec::new();
-            markers_on_boundary(i, j, bodies, solvers, cell, friction, p, settings, &mut out);
-            markers_on_boundary(j, i, bodies, solvers, cell, friction, p, settings, &mut out);
+            // The body with the shorter boundary (the smaller one; the later one on a tie)
+            // carries the markers, the other one the polyline they may not cross.
+            let (master, slave) = if bodies[i].surface.len() < bodies[j].surface.len() {
+                (j, i)
+            } else {
+                (i, j)
+            };
+            markers_on_boundary(
+                master, slave, bodies, solvers, cell, friction, p, settings, &mut out,
+            );
             out
         })
         .flatten()

@@ -7,9 +7,9 @@
 //! The marker's velocity is interpolated from its body's grid with the same renormalised
 //! spline weights that move it (`BodySolver::grid_to_particle`), and the partner's velocity
 //! at the nearest boundary point likewise, so the gap the contact law closes is exactly the
-//! gap the boundaries close in the step (to first order in the step). Each body pair is
-//! treated both ways (markers of `a` on `b` and of `b` on `a`), so neither boundary can be
-//! pierced by the other's corners. Local velocities u = Hᵀv, the Delassus operator
+//! gap the boundaries close in the step (to first order in the step). In each body pair
+//! the smaller body carries the markers and the larger one the polyline (see
+//! `detect::body_contacts`). Local velocities u = Hᵀv, the Delassus operator
 //! W = HᵀM̂⁻¹H is built by back-substitution with each body's factor, and Signorini +
 //! Coulomb are solved by nonlinear Gauss–Seidel (as in LMGC90/Siconos), then
 //! v = v_free + M̂⁻¹H r.
