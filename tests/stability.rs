@@ -327,7 +327,7 @@ fn incompressible(poisson: f64) -> (f64, f64, u64, usize) {
 }
 
 #[test]
-#[ignore = "fails: pressure checkerboard at ν = 0.49 (ratio 0.92 vs 0.36 at ν = 0.3); needs an anti-locking option"]
+#[ignore = "fails: pressure checkerboard at ν = 0.49 (ratio 1.08 vs 0.74 at ν = 0.3); needs an anti-locking option"]
 fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
     let (ref_ratio, ref_force, _, _) = incompressible(0.3);
     println!("ν = 0.3: checkerboard ratio {ref_ratio:.3}, force {ref_force:.4e} N/m");
