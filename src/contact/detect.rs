@@ -15,12 +15,6 @@ use crate::implicit::{BodySolver, StepParams};
 use crate::math::Vec2;
 use crate::wall::WallPlane;
 
-/// Overlap (cells) beyond which a marker of the larger body of a pair becomes a contact
-/// too. Deeper than the few hundredths of a cell that a boundary sinks between two contact
-/// markers, so ordinary contacts stay one way (with any overlap, NLGS needed 426 sweeps per
-/// step on a 30-disc compaction, as with both ways).
-const DEEP_OVERLAP_CELLS: f64 = 0.05;
-
 /// Deepest overlap still detected (cells): beyond it a marker is taken to be on the far
 /// side of a thin partner rather than inside it. Overlaps stay two orders of magnitude
 /// below this (the bias law pushes them out), so it only bounds the search.
@@ -161,7 +155,6 @@ fn markers_on_boundary(
     friction: f64,
     p: &StepParams,
     settings: &ContactSettings,
-    overlapping_only: bool,
     out: &mut Vec<Contact>,
 ) {
     let gmax = settings.gap_cells * cell;
@@ -181,10 +174,7 @@ fn markers_on_boundary(
             continue;
         };
         let gap = near.distance;
-        if gap > reach
-            || gap < -MAX_OVERLAP_CELLS * cell
-            || (overlapping_only && gap > -DEEP_OVERLAP_CELLS * cell)
-        {
+        if gap > reach || gap < -MAX_OVERLAP_CELLS * cell {
             continue;
         }
         let (Some(wb), Some(wa)) = (
@@ -219,8 +209,7 @@ fn markers_on_boundary(
 /// Candidate contacts between bodies whose node patches overlap: the markers of one body
 /// of each pair on the other's boundary polyline.
 ///
-/// Why one way (plus the other body's markers that already overlap): with the markers of
-/// both bodies, a flat contact of L cells carries
+/// Why one way only: with the markers of both bodies, a flat contact of L cells carries
 /// about 2L nearly dependent constraints; NLGS needed 370 sweeps per step on a 30-disc
 /// compaction (30 one way) and the contact solve cost as much as the factorisation.
 /// Markers of the smaller body, because its boundary bends more: the larger body's
@@ -246,13 +235,7 @@ pub fn body_contacts(
                 (i, j)
             };
             markers_on_boundary(
-                master, slave, bodies, solvers, cell, friction, p, settings, false, &mut out,
-            );
-            // The larger body's markers only where they already overlap the smaller one
-            // deeply: its corners in very dense packings (interpenetration 0.8 cell toward
-            // Φ = 0.99 without this, 0.16 with every marker both ways).
-            markers_on_boundary(
-                slave, master, bodies, solvers, cell, friction, p, settings, true, &mut out,
+                master, slave, bodies, solvers, cell, friction, p, settings, &mut out,
             );
             out
         })
