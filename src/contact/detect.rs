@@ -155,12 +155,13 @@ fn markers_on_boundary(
     friction: f64,
     p: &StepParams,
     settings: &ContactSettings,
+    speeds: &[f64],
     out: &mut Vec<Contact>,
 ) {
     let gmax = settings.gap_cells * cell;
     let slop = settings.slop_cells * cell;
     let (sa, sb) = (&solvers[ia], &solvers[ib]);
-    let reach = gmax + 2.0 * p.dt * (max_speed(sa) + max_speed(sb));
+    let reach = gmax + 2.0 * p.dt * (speeds[ia] + speeds[ib]);
     let search = reach.max(MAX_OVERLAP_CELLS * cell);
     let (lo, hi) = bodies[ia].bounds();
     let (lo, hi) = (lo.add_scalar(-search), hi.add_scalar(search));
@@ -223,6 +224,8 @@ pub fn body_contacts(
     settings: &ContactSettings,
 ) -> Vec<Contact> {
     let pairs = candidate_pairs(solvers);
+    // Once per body, not once per pair it belongs to.
+    let speeds: Vec<f64> = solvers.par_iter().map(max_speed).collect();
     pairs
         .par_iter()
         .map(|&(i, j)| {
@@ -235,7 +238,7 @@ pub fn body_contacts(
                 (i, j)
             };
             markers_on_boundary(
-                master, slave, bodies, solvers, cell, friction, p, settings, &mut out,
+                master, slave, bodies, solvers, cell, friction, p, settings, &speeds, &mut out,
             );
             out
         })

@@ -83,12 +83,7 @@ pub fn solve(
     for it in 1..=settings.max_iterations.max(1) {
         for ci in 0..nc {
             let c = &contacts[ci];
-            let mut u = c.u_free;
-            for en in &entries[ci] {
-                for a in 0..d {
-                    u[a] += z[en.body][en.block * d + a];
-                }
-            }
+            let u = local_velocity(c, &entries[ci], &z, d);
             let w = wcc[ci];
             let r = c.impulse;
             let q = [
@@ -147,12 +142,7 @@ fn velocity_residual(
 ) -> f64 {
     let mut worst: f64 = 0.0;
     for (ci, c) in contacts.iter().enumerate() {
-        let mut u = c.u_free;
-        for en in &entries[ci] {
-            for a in 0..d {
-                u[a] += z[en.body][en.block * d + a];
-            }
-        }
+        let u = local_velocity(c, &entries[ci], z, d);
         let (wn, r) = (wcc[ci][0][0], c.impulse);
         if wn > 0.0 {
             let rn = (r[0] - (u[0] + c.bias) / wn).max(0.0);
@@ -168,4 +158,16 @@ fn velocity_residual(
         }
     }
     worst
+}
+
+/// Current local velocity of a contact: u_free plus every body's W_b R_b at its block.
+#[inline]
+fn local_velocity(c: &Contact, entries: &[Entry], z: &[Vec<f64>], d: usize) -> [f64; 2] {
+    let mut u = c.u_free;
+    for en in entries {
+        for a in 0..d {
+            u[a] += z[en.body][en.block * d + a];
+        }
+    }
+    u
 }
