@@ -17,57 +17,19 @@ use std::collections::HashMap;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use mpmcd::compaction_box::CompactionBox;
 use mpmcd::contact::{delassus, detect, nlgs, Contact};
-use mpmcd::generate::PackingSpec;
 use mpmcd::implicit::{BodySolver, StepParams};
-use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
-use mpmcd::{Scene, SolverSettings};
+use mpmcd::Scene;
 
 /// Discs in the packing.
 const COUNT: usize = 60;
-/// Cells across the mean diameter and time step (s): compaction.rhai's defaults.
-const CELLS: f64 = 6.0;
-const DT: f64 = 5e-6;
 /// Steps of compression before measuring (0.2 mm of lid travel at 2 m/s).
 const WARM_UP_STEPS: usize = 20;
 
 fn packed_scene() -> Scene {
-    let spec = PackingSpec {
-        count: COUNT,
-        ..Default::default()
-    };
-    let p = spec.generate().expect("packing");
-    // Number-mean diameter of the d⁻² law (as compaction.rhai).
-    let d_mean = (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3);
-    let settings = SolverSettings {
-        dt: DT,
-        flip: 0.0,
-        ..Default::default()
-    };
-    let mut s = Scene::new(d_mean / CELLS, settings).unwrap();
-    let m = s.add_material(Material::LinearElastic(
-        LinearElastic::new(10e6, 0.45, 1000.0).unwrap(),
-    ));
-    for d in &p.discs {
-        s.add_disc(
-            Vec2::new(d.center[0], d.center[1]),
-            d.radius,
-            m,
-            Vec2::zeros(),
-        )
-        .unwrap();
-    }
-    s.add_wall(Vec2::new(0.0, p.box_min[1]), Vec2::new(0.0, 1.0), 0.0)
-        .unwrap();
-    let top = s
-        .add_wall(Vec2::new(0.0, p.box_max[1]), Vec2::new(0.0, -1.0), 0.0)
-        .unwrap();
-    s.add_wall(Vec2::new(p.box_min[0], 0.0), Vec2::new(1.0, 0.0), 0.0)
-        .unwrap();
-    s.add_wall(Vec2::new(p.box_max[0], 0.0), Vec2::new(-1.0, 0.0), 0.0)
-        .unwrap();
-    s.walls[top].velocity = Vec2::new(0.0, -2.0);
+    let mut s = CompactionBox::default_elastic(COUNT).expect("scene").scene;
     for _ in 0..WARM_UP_STEPS {
         s.step().unwrap();
     }

@@ -1,9 +1,9 @@
 //! Rust API example: an assembly of discs in a box, compressed by the top wall; prints
 //! the stage times of a few steps. Run: cargo run --release --example profile_assembly -- 30 6
+use mpmcd::compaction_box::CompactionBox;
 use mpmcd::generate::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
-use mpmcd::math::Vec2;
-use mpmcd::{Scene, SolverSettings};
+use mpmcd::SolverSettings;
 
 fn main() -> mpmcd::Result<()> {
     let args: Vec<f64> = std::env::args()
@@ -18,29 +18,15 @@ fn main() -> mpmcd::Result<()> {
         ..Default::default()
     };
     let p = spec.generate()?;
-    let d_mean = (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3);
     let settings = SolverSettings {
         dt: 5e-6,
         flip: 0.0,
         ..Default::default()
     };
-    let mut s = Scene::new(d_mean / cells, settings)?;
-    let m = s.add_material(Material::LinearElastic(LinearElastic::new(
-        10e6, 0.45, 1000.0,
-    )?));
-    for d in &p.discs {
-        s.add_disc(
-            Vec2::new(d.center[0], d.center[1]),
-            d.radius,
-            m,
-            Vec2::zeros(),
-        )?;
-    }
-    s.add_wall(Vec2::new(0.0, p.box_min[1]), Vec2::new(0.0, 1.0), 0.0)?;
-    let top = s.add_wall(Vec2::new(0.0, p.box_max[1]), Vec2::new(0.0, -1.0), 0.0)?;
-    s.add_wall(Vec2::new(p.box_min[0], 0.0), Vec2::new(1.0, 0.0), 0.0)?;
-    s.add_wall(Vec2::new(p.box_max[0], 0.0), Vec2::new(-1.0, 0.0), 0.0)?;
-    s.walls[top].velocity = Vec2::new(0.0, -2.0);
+    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
+    let CompactionBox {
+        scene: mut s, top, ..
+    } = CompactionBox::new(&p, spec.d_min, spec.d_max, cells, material, settings, 2.0)?;
     println!("bodies {} points {}", s.bodies.len(), s.point_count());
     let t0 = std::time::Instant::now();
     for _ in 0..steps {

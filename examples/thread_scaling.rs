@@ -13,47 +13,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use mpmcd::generate::PackingSpec;
+use mpmcd::compaction_box::CompactionBox;
 use mpmcd::io::plot::{line_plot, Axes, Series, SeriesStyle};
-use mpmcd::material::{LinearElastic, Material};
-use mpmcd::math::Vec2;
 use mpmcd::scene::Stage;
-use mpmcd::{Scene, SolverSettings};
+use mpmcd::Scene;
 
 /// Steps of compression before measuring, so that the contacts carry load.
 const WARM_UP_STEPS: usize = 20;
 
 fn scene(count: usize) -> mpmcd::Result<Scene> {
-    let p = PackingSpec {
-        count,
-        ..Default::default()
-    }
-    .generate()?;
-    // Number-mean diameter of the d⁻² law, cells across it and dt as compaction.rhai.
-    let d_mean = (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3);
-    let settings = SolverSettings {
-        dt: 5e-6,
-        flip: 0.0,
-        ..Default::default()
-    };
-    let mut s = Scene::new(d_mean / 6.0, settings)?;
-    let m = s.add_material(Material::LinearElastic(LinearElastic::new(
-        10e6, 0.45, 1000.0,
-    )?));
-    for d in &p.discs {
-        s.add_disc(
-            Vec2::new(d.center[0], d.center[1]),
-            d.radius,
-            m,
-            Vec2::zeros(),
-        )?;
-    }
-    s.add_wall(Vec2::new(0.0, p.box_min[1]), Vec2::new(0.0, 1.0), 0.0)?;
-    let top = s.add_wall(Vec2::new(0.0, p.box_max[1]), Vec2::new(0.0, -1.0), 0.0)?;
-    s.add_wall(Vec2::new(p.box_min[0], 0.0), Vec2::new(1.0, 0.0), 0.0)?;
-    s.add_wall(Vec2::new(p.box_max[0], 0.0), Vec2::new(-1.0, 0.0), 0.0)?;
-    s.walls[top].velocity = Vec2::new(0.0, -2.0);
-    Ok(s)
+    Ok(CompactionBox::default_elastic(count)?.scene)
 }
 
 /// User + system CPU seconds of this process so far.

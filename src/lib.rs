@@ -6,6 +6,7 @@
 
 pub mod body;
 pub mod checkpoint;
+pub mod compaction_box;
 pub mod contact;
 pub mod error;
 pub mod fit;

@@ -486,6 +486,17 @@ pub fn diameter_quantile(u: f64, d_min: f64, d_max: f64) -> f64 {
     d.clamp(d_min, d_max)
 }
 
+/// Number-mean diameter ⟨d⟩ (m) of the law p(d) ∝ d⁻² on [d_min, d_max]:
+/// ∫ d p(d) dd / ∫ p(d) dd = ln(d_max/d_min) / (1/d_min − 1/d_max); d_min for a
+/// monodisperse law. The compaction's resolution is given in cells across it.
+pub fn mean_diameter(d_min: f64, d_max: f64) -> f64 {
+    if d_max > d_min {
+        (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max)
+    } else {
+        d_min
+    }
+}
+
 /// `n` independent diameters (m) of the law p(d) ∝ d⁻² on [d_min, d_max].
 pub fn sample_diameters(n: usize, d_min: f64, d_max: f64, rng: &mut impl Rng) -> Vec<f64> {
     (0..n)
@@ -970,6 +981,17 @@ mod tests {
     fn paper_packing() -> &'static (Packing, PackingInfo) {
         static P: OnceLock<(Packing, PackingInfo)> = OnceLock::new();
         P.get_or_init(|| PackingSpec::default().generate_with_info().unwrap())
+    }
+
+    /// The number mean of a large sample of the law tends to `mean_diameter` (standard
+    /// error of the mean of 10⁵ draws ≈ 2e-6 m for a 2–4 mm law: 5 of them is 1e-5).
+    #[test]
+    fn mean_diameter_is_the_mean_of_the_sampled_law() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let d = sample_diameters(100_000, 2e-3, 4e-3, &mut rng);
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        assert!((mean - mean_diameter(2e-3, 4e-3)).abs() < 1e-5, "{mean}");
+        assert_eq!(mean_diameter(3e-3, 3e-3), 3e-3);
     }
 
     /// Kolmogorov–Smirnov distance of a sample to the analytic CDF.
