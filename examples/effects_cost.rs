@@ -1,0 +1,179 @@
+//! What the effects plan saves: the default compaction scene (`CompactionBox`: elastic,
+//! frictionless, no gravity) stepped as it is, and with each effect switched on in a form
+//! that leaves the physics unchanged, so that only the cost differs:
+//!
+//! - `plasticity`: von Mises with σy = 10¹⁵ Pa (never yields) — the Newton loop with the
+//!   return mapping runs instead of one linear solve;
+//! - `friction`: μ = 10⁻¹² on bodies and walls — the 2D (stick/slip) contact solve runs
+//!   instead of the scalar one;
+//! - `gravity`: g = 10⁻¹² m/s² — the nodal body forces are assembled;
+//! - `all`: the three together.
+//!
+//!   cargo run --release --example effects_cost -- [--count N] [--steps N] [--reps N] [--out DIR]
+//!
+//! One thread; the variants are measured in turn, `reps` rounds, and the median per-step
+//! time of each is reported, so that load on the machine affects all variants alike.
+//! Writes `effects_cost.csv` (variant, plan, median seconds per step, ratio to the
+//! baseline, stage times of the median round). Default output directory: `out/effects_cost`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use mpmcd::compaction_box::CompactionBox;
+use mpmcd::generate::PackingSpec;
+use mpmcd::material::{LinearElastic, Material, VonMises};
+use mpmcd::math::Vec2;
+use mpmcd::scene::Stage;
+use mpmcd::{Scene, SolverSettings};
+
+/// Steps of compression before measuring, so that the contacts carry load.
+const WARM_UP_STEPS: usize = 20;
+const VARIANTS: [&str; 5] = ["baseline", "plasticity", "friction", "gravity", "all"];
+
+fn scene(variant: &str, spec: &PackingSpec) -> mpmcd::Result<Scene> {
+    let packing = spec.generate()?;
+    let elastic = LinearElastic::new(10e6, 0.45, 1000.0)?;
+    let plastic = matches!(variant, "plasticity" | "all");
+    let material = if plastic {
+        Material::VonMises(VonMises::new(elastic, 1e15, 0.0)?)
+    } else {
+        Material::LinearElastic(elastic)
+    };
+    let settings = SolverSettings {
+        dt: 5e-6,
+        flip: 0.0,
+        ..Default::default()
+    };
+    let mut s = CompactionBox::new(
+        &packing, spec.d_min, spec.d_max, 6.0, material, settings, 2.0,
+    )?
+    .scene;
+    if matches!(variant, "friction" | "all") {
+        s.friction = 1e-12;
+        for w in &mut s.walls {
+            w.friction = 1e-12;
+        }
+    }
+    if matches!(variant, "gravity" | "all") {
+        s.gravity = Vec2::new(0.0, -1e-12);
+    }
+    Ok(s)
+}
+
+struct Round {
+    step: f64,
+    stages: Vec<(Stage, f64)>,
+}
+
+fn measure(variant: &str, spec: &PackingSpec, steps: usize) -> mpmcd::Result<(Round, String)> {
+    let mut s = scene(variant, spec)?;
+    for _ in 0..WARM_UP_STEPS {
+        s.step()?;
+    }
+    s.counters = Default::default();
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        s.step()?;
+    }
+    let step = t0.elapsed().as_secs_f64() / steps as f64;
+    let stages = Stage::ALL
+        .iter()
+        .filter(|st| s.counters.calls(**st) > 0)
+        .map(|st| (*st, s.counters.seconds(*st) / steps as f64))
+        .collect();
+    let plan = s
+        .plan()
+        .describe()
+        .into_iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    Ok((Round { step, stages }, plan))
+}
+
+fn main() -> mpmcd::Result<()> {
+    let mut count = 100usize;
+    let mut steps = 10usize;
+    let mut reps = 3usize;
+    let mut out = PathBuf::from("out/effects_cost");
+    let mut args = std::env::args().skip(1);
+    let usage = || -> ! {
+        eprintln!("usage: effects_cost [--count N] [--steps N] [--reps N] [--out DIR]");
+        std::process::exit(2)
+    };
+    while let Some(a) = args.next() {
+        let v = args.next().unwrap_or_else(|| usage());
+        match a.as_str() {
+            "--count" => count = v.parse().unwrap_or_else(|_| usage()),
+            "--steps" => steps = v.parse().unwrap_or_else(|_| usage()),
+            "--reps" => reps = v.parse().unwrap_or_else(|_| usage()),
+            "--out" => out = PathBuf::from(v),
+            _ => usage(),
+        }
+    }
+    if steps == 0 || reps == 0 || count == 0 {
+        usage();
+    }
+    mpmcd::io::atomic::ensure_dir(&out)?;
+    let spec = PackingSpec {
+        count,
+        ..Default::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| mpmcd::Error::Scene(format!("thread pool: {e}")))?;
+    let mut rounds: Vec<Vec<Round>> = VARIANTS.iter().map(|_| Vec::new()).collect();
+    let mut plans = vec![String::new(); VARIANTS.len()];
+    for _ in 0..reps {
+        for (i, v) in VARIANTS.iter().enumerate() {
+            let (r, plan) = pool.install(|| measure(v, &spec, steps))?;
+            rounds[i].push(r);
+            plans[i] = plan;
+        }
+    }
+    let mut csv = String::from("variant,plan,stage,seconds_per_step,ratio_to_baseline\n");
+    let mut medians: Vec<Round> = Vec::new();
+    for r in rounds {
+        let mut r = r;
+        r.sort_by(|a, b| a.step.total_cmp(&b.step));
+        medians.push(r.swap_remove(r.len() / 2));
+    }
+    let base = medians[0].step;
+    for (i, m) in medians.iter().enumerate() {
+        println!(
+            "{:10} {:8.2} ms per step  ×{:.3}   [{}]",
+            VARIANTS[i],
+            m.step * 1e3,
+            m.step / base,
+            plans[i]
+        );
+        csv += &format!(
+            "{},\"{}\",step,{:.6e},{:.4}\n",
+            VARIANTS[i],
+            plans[i],
+            m.step,
+            m.step / base
+        );
+        for (st, sec) in &m.stages {
+            let b = medians[0]
+                .stages
+                .iter()
+                .find(|(s0, _)| s0 == st)
+                .map(|x| x.1)
+                .unwrap_or(f64::NAN);
+            csv += &format!(
+                "{},\"{}\",{},{:.6e},{:.4}\n",
+                VARIANTS[i],
+                plans[i],
+                st.name(),
+                sec,
+                sec / b
+            );
+        }
+    }
+    let path = out.join("effects_cost.csv");
+    mpmcd::io::atomic::write_atomic(&path, csv.as_bytes())?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
