@@ -45,7 +45,7 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const LATEST_FILE: &str = "latest.ckpt";
 const MAGIC: &[u8; 8] = b"MPMCDCKP";
 /// Layout number of the body; bumped whenever a saved struct changes.
-pub const FORMAT: u32 = 3;
+pub const FORMAT: u32 = 4;
 
 /// Key of a warm-start impulse: (partner a, body b, boundary marker), see [`Contact::key`].
 type WarmKey = (i64, usize, usize);

@@ -8,6 +8,7 @@ use std::path::Path;
 use std::process::Command;
 
 use mpmcd::body::{signed_distance, Body, Points};
+use mpmcd::contact::BodyPairing;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
 use mpmcd::measure::{body_contact_force, boundary_gap};
@@ -414,6 +415,17 @@ fn block_rests_on_a_wall() {
 
 #[test]
 fn disc_column_bottom_wall_carries_the_weight() {
+    disc_column(BodyPairing::OneWay);
+}
+
+/// With both discs of each pair carrying markers the column must rest as well: the
+/// deep-overlap variant of two-way pairing pumped it (KE 2.7e-3 → 9.4e-3 J/m).
+#[test]
+fn disc_column_rests_with_two_way_body_contacts() {
+    disc_column(BodyPairing::TwoWay);
+}
+
+fn disc_column(pairing: BodyPairing) {
     // Five discs D = 20 mm (8 cells across) stacked on a bottom wall, between two
     // frictionless side walls that touch them (a free column of frictionless discs
     // topples). Gravity is switched on at t = 0 with the discs just touching.
@@ -430,6 +442,7 @@ fn disc_column_bottom_wall_carries_the_weight() {
         ..Default::default()
     };
     settings.contact.slop_cells = 0.01;
+    settings.contact.pairing = pairing;
     let mut s = Scene::new(cell, settings).unwrap();
     let m = s.add_material(elastic());
     for k in 0..5 {
@@ -469,7 +482,7 @@ fn disc_column_bottom_wall_carries_the_weight() {
     }
     let f = fsum / n as f64;
     eprintln!(
-        "disc column: mean bottom force / weight over 0.1–0.2 s = {:.6} (weight {weight:.4} N/m), \
+        "disc column ({pairing:?}): mean bottom force / weight over 0.1–0.2 s = {:.6} (weight {weight:.4} N/m), \
          KE {ke_mid:.2e} J/m at 0.1 s, {ke_end:.2e} J/m at 0.2 s, NLGS iterations/step {:.1}",
         f / weight,
         nlgs as f64 / steps as f64
@@ -644,4 +657,89 @@ fn contacts_pvd_holds_the_contact_points() {
         }
     }
     assert!(with_contacts >= 3, "{with_contacts} frames with contacts");
+}
+
+// ---------------------------------------------------------------------------------------
+// e. Body-contact pairing (`body_contact`)
+
+/// Two discs of radii 10 and 6 mm whose boundaries are 0.05 cell apart, approaching: the
+/// contacts of the first step, for a pairing.
+fn contacts_of_unequal_pair(pairing: BodyPairing) -> Vec<mpmcd::contact::Contact> {
+    let cell = 1e-3;
+    let mut settings = SolverSettings {
+        dt: 1e-5,
+        flip: 0.0,
+        ..Default::default()
+    };
+    settings.contact.pairing = pairing;
+    let mut s = Scene::new(cell, settings).unwrap();
+    let m = s.add_material(elastic());
+    let (ra, rb) = (0.010, 0.006);
+    s.add_disc(Vec2::zeros(), ra, m, Vec2::new(0.5, 0.0))
+        .unwrap();
+    s.add_disc(
+        Vec2::new(ra + rb + 0.05 * cell, 0.0),
+        rb,
+        m,
+        Vec2::new(-0.5, 0.0),
+    )
+    .unwrap();
+    s.step().unwrap();
+    s.contacts.clone()
+}
+
+#[test]
+fn one_way_pairing_puts_markers_on_the_smaller_body_only_and_two_way_on_both() {
+    let one = contacts_of_unequal_pair(BodyPairing::OneWay);
+    let two = contacts_of_unequal_pair(BodyPairing::TwoWay);
+    // Body 1 is the smaller disc: one way, every contact is a marker of body 1 on body 0.
+    assert!(!one.is_empty());
+    assert!(one
+        .iter()
+        .all(|c| c.b == 1 && c.a == mpmcd::contact::Partner::Body { body: 0 }));
+    // Two way adds markers of the larger disc on the smaller one's boundary; the smaller
+    // body's set is the same candidates (same geometry in the first step).
+    let small = two.iter().filter(|c| c.b == 1).count();
+    let large = two.iter().filter(|c| c.b == 0).count();
+    assert_eq!(small, one.len(), "two way keeps the one-way contacts");
+    assert!(large > 0, "two way: no marker of the larger body");
+    assert!(two
+        .iter()
+        .filter(|c| c.b == 0)
+        .all(|c| c.a == mpmcd::contact::Partner::Body { body: 1 }));
+}
+
+#[test]
+fn body_contact_key_selects_the_pairing_and_rejects_other_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = |pairing: &str| {
+        format!(
+            r#"
+let mat = elastic(#{{ young: 1.0e6, poisson: 0.3, density: 1000.0 }});
+let s = scene(#{{ cell: 1.0e-3, dt: 1.0e-5, flip: 0.0, body_contact: "{pairing}" }});
+s.add_disc(#{{ center: [0.0, 0.0], radius: 0.010, material: mat, velocity: [0.5, 0.0] }});
+s.add_disc(#{{ center: [0.01605, 0.0], radius: 0.006, material: mat, velocity: [-0.5, 0.0] }});
+s.every(1.0e-5, |st| st.record(#{{ contact_force: st.contact_force }}));
+s.run_until(|st| st.time >= 5.0e-5);
+"#
+        )
+    };
+    for (name, ok) in [("one_way", true), ("two_way", true), ("sideways", false)] {
+        let path = dir.path().join(format!("{name}.rhai"));
+        std::fs::write(&path, script(name)).unwrap();
+        let out = dir.path().join(name);
+        let o = mpmcd(&[path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        if ok {
+            assert!(o.status.success(), "{name}: {err}");
+        } else {
+            assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+            assert!(
+                err.contains("body_contact")
+                    && err.contains("\"one_way\"")
+                    && err.contains("\"two_way\""),
+                "{name}: the message names the key and the allowed values: {err}"
+            );
+        }
+    }
 }

@@ -557,7 +557,7 @@ fn packing_fraction(s: &Scene, top: usize, box0: f64, width: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "fails: interpenetration 0.151 cell under a 20 m/s wall (0.34 with node-based contact); boundary between contact markers"]
+#[ignore = "fails: interpenetration 0.151 cell under a 20 m/s wall (0.142 with body_contact two_way, 0.34 with node-based contact); boundary between contact markers"]
 fn case6_wall_at_20_m_per_s_hits_a_packing() {
     // 6 discs, 4 cells across the mean diameter, h = 5 µs: the wall moves 0.14 cell per
     // step and the discs it hits cross many cells over the 1.5 ms of the run.
@@ -589,7 +589,7 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // 7. Compaction past Φ = 0.97
 
 #[test]
-#[ignore = "fails: interpenetration 0.80 cell toward Φ = 0.99 with one-way body contacts (0.16 both ways, at 12× the NLGS cost); energy bounded (node-based contact blew up at step 95)"]
+#[ignore = "fails: interpenetration 0.80 cell toward Φ = 0.99 with one-way body contacts (0.157 with body_contact two_way); energy bounded (node-based contact blew up at step 95)"]
 fn case7_compaction_toward_phi_099() {
     let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
     let width = {

@@ -1,15 +1,17 @@
 //! Contact detection: boundary markers near a partner's boundary (DESIGN step 3).
 //!
-//! Every boundary marker of a body is a candidate: against a wall its gap is its signed
-//! distance to the wall plane; against another body it is its signed distance to that
-//! body's boundary polyline, with the partner's outward normal at the nearest point. Both
-//! bodies of a pair contribute their markers. Contact therefore starts when the boundaries
-//! touch, and the marker moves in the step exactly as the contact law assumes (it is
-//! advected with the same weights that give its velocity, see `NodeWeights`).
+//! Every contact marker of a body (one boundary marker in [`MARKERS_PER_CONTACT`]) is a
+//! candidate against each wall: its gap is its signed distance to the wall plane. In a
+//! pair of bodies, the markers of the smaller body (and, with `BodyPairing::TwoWay`, those
+//! of the larger one too) are candidates against the partner's boundary polyline: the gap
+//! is the signed distance to it, with the partner's outward normal at the nearest point
+//! (see [`body_contacts`]). Contact therefore starts when the boundaries touch, and the
+//! marker moves in the step exactly as the contact law assumes (it is advected with the
+//! same weights that give its velocity, see `NodeWeights`).
 
 use rayon::prelude::*;
 
-use super::{Contact, ContactSettings, NodeWeights, Partner};
+use super::{BodyPairing, Contact, ContactSettings, NodeWeights, Partner};
 use crate::body::{nearest_on_polyline, Body};
 use crate::implicit::{BodySolver, StepParams};
 use crate::math::Vec2;
@@ -207,14 +209,23 @@ fn markers_on_boundary(
     }
 }
 
-/// Candidate contacts between bodies whose node patches overlap: the markers of one body
-/// of each pair on the other's boundary polyline.
+/// Candidate contacts between bodies whose node patches overlap: the markers of the
+/// smaller body of each pair on the larger one's boundary polyline, and with
+/// `BodyPairing::TwoWay` also the larger body's markers on the smaller one's polyline.
 ///
-/// Why one way only: with the markers of both bodies, a flat contact of L cells carries
-/// about 2L nearly dependent constraints; NLGS needed 370 sweeps per step on a 30-disc
-/// compaction (30 one way) and the contact solve cost as much as the factorisation.
 /// Markers of the smaller body, because its boundary bends more: the larger body's
 /// polyline between two of its contact markers would let a small body's corner in.
+///
+/// Why one way by default: with the markers of both bodies a flat contact of L cells
+/// carries about 2L nearly dependent constraints. On the 30-disc compaction (6 cells
+/// across the mean diameter, h = cell/c_p) two way needed 213 NLGS sweeps per step
+/// instead of 17 and 1.5× the CPU time, and from 3× that step on it often reached the
+/// sweep cap, so that steps were retried at a smaller h. What it buys: the deepest
+/// boundary overlap falls from 0.17 to 0.11 cell and σ(Φ = 0.95) rises by 3% (overlap
+/// inflates Φ). It does not make the compaction converge in h: at a fixed step (retries
+/// off, from the same state at Φ = 0.9) σ(0.95) is 0.80 MPa at 10× cell/c_p both ways,
+/// against 1.06 MPa at 1×. (The earlier claim that two way held to 6% up to 10× came
+/// from those retries: its "10×" run took 278 steps, not 83.)
 pub fn body_contacts(
     bodies: &[Body],
     solvers: &[BodySolver],
@@ -240,6 +251,12 @@ pub fn body_contacts(
             markers_on_boundary(
                 master, slave, bodies, solvers, cell, friction, p, settings, &speeds, &mut out,
             );
+            match settings.pairing {
+                BodyPairing::OneWay => {}
+                BodyPairing::TwoWay => markers_on_boundary(
+                    slave, master, bodies, solvers, cell, friction, p, settings, &speeds, &mut out,
+                ),
+            }
             out
         })
         .flatten()

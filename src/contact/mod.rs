@@ -8,8 +8,8 @@
 //! spline weights that move it (`BodySolver::grid_to_particle`), and the partner's velocity
 //! at the nearest boundary point likewise, so the gap the contact law closes is exactly the
 //! gap the boundaries close in the step (to first order in the step). In each body pair
-//! the smaller body carries the markers and the larger one the polyline (see
-//! `detect::body_contacts`). Local velocities u = Hᵀv, the Delassus operator
+//! the smaller body carries the markers and the larger one the polyline, or both carry
+//! markers ([`BodyPairing`], see `detect::body_contacts`). Local velocities u = Hᵀv, the Delassus operator
 //! W = HᵀM̂⁻¹H is built by back-substitution with each body's factor, and Signorini +
 //! Coulomb are solved by nonlinear Gauss–Seidel (as in LMGC90/Siconos), then
 //! v = v_free + M̂⁻¹H r.
@@ -99,6 +99,36 @@ pub struct ContactSettings {
     /// shows up as extra approach (about one slop per contact).
     #[serde(default = "default_slop_cells")]
     pub slop_cells: f64,
+    /// Which boundary markers carry the contacts of a body pair (see [`BodyPairing`]).
+    #[serde(default)]
+    pub pairing: BodyPairing,
+}
+
+/// Which markers carry the contacts between two bodies (scene key `body_contact`; see
+/// `detect::body_contacts` for the measured trade-off).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum BodyPairing {
+    /// The smaller body's markers on the larger body's boundary polyline only.
+    #[default]
+    OneWay,
+    /// Both bodies' markers on the other's polyline.
+    TwoWay,
+}
+
+impl BodyPairing {
+    /// The script name of each choice.
+    pub const NAMES: [(&'static str, BodyPairing); 2] = [
+        ("one_way", BodyPairing::OneWay),
+        ("two_way", BodyPairing::TwoWay),
+    ];
+
+    /// The choice named `name` (see [`BodyPairing::NAMES`]).
+    pub fn parse(name: &str) -> Option<BodyPairing> {
+        Self::NAMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, p)| *p)
+    }
 }
 
 fn default_slop_cells() -> f64 {
@@ -116,6 +146,7 @@ impl Default for ContactSettings {
             relaxation: 1.0,
             gap_cells: 0.1,
             slop_cells: default_slop_cells(),
+            pairing: BodyPairing::default(),
         }
     }
 }

@@ -7,6 +7,7 @@ use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext};
 use super::errors::in_callback;
 use super::maps::*;
 use super::{Every, Progress, SceneState, ScriptError, SharedRef};
+use crate::contact::BodyPairing;
 use crate::implicit::Kinematics;
 use crate::material::{LinearElastic, Material, VonMises};
 use crate::math::Vec2;
@@ -58,6 +59,7 @@ const SCENE_KEYS: &[&str] = &[
     "contact_max_iterations",
     "contact_relaxation",
     "contact_slop",
+    "body_contact",
     "points_per_cell",
     "dt_min",
     "dt_grow_after",
@@ -252,6 +254,22 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
     s.contact.relaxation = f64_or(map, "contact_relaxation", d.contact.relaxation)?;
     s.contact.slop_cells = f64_or(map, "contact_slop", d.contact.slop_cells)?;
+    if let Some(v) = map.get("body_contact") {
+        let name = v.clone().into_string().ok();
+        s.contact.pairing = match name.as_deref().and_then(BodyPairing::parse) {
+            Some(p) => p,
+            None => {
+                let allowed: Vec<String> = BodyPairing::NAMES
+                    .iter()
+                    .map(|(n, _)| format!("\"{n}\""))
+                    .collect();
+                return err(format!(
+                    "`body_contact` must be {}, got {v}",
+                    allowed.join(" or ")
+                ));
+            }
+        };
+    }
     let gravity = vec2_or(map, "gravity", Vec2::zeros())?;
     let friction = f64_or(map, "friction", 0.0)?;
     Ok((cell, s, gravity, friction))
