@@ -11,7 +11,9 @@
 //! Optional environment variables for the diagnosis: SPEED (top wall, m/s, default 2),
 //! THETA, FLIP, REL (contact relaxation), SWITCH_PHI (run at the explicit limit up to that
 //! packing fraction, then at RATIO: the same starting state for every step size), NORETRY
-//! (no adaptive retries: dt_min = dt, so every step is taken at the step asked for).
+//! (no adaptive retries: dt_min = dt, so every step is taken at the step asked for),
+//! STRAY = wall | body (count only the points outside their own boundary within a cell of
+//! a wall, or the others).
 use mpmcd::contact::BodyPairing;
 use mpmcd::generate::packing::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
@@ -259,6 +261,14 @@ fn main() -> mpmcd::Result<()> {
                     .filter(|(x, _)| {
                         mpmcd::body::signed_distance(&b.surface, x, f64::INFINITY)
                             .is_some_and(|(d, _)| d > 0.0)
+                    })
+                    .filter(|(x, _)| {
+                        let near_wall = s.walls.iter().any(|w| w.distance(x) < cell);
+                        match std::env::var("STRAY").as_deref() {
+                            Ok("wall") => near_wall,
+                            Ok("body") => !near_wall,
+                            _ => true,
+                        }
                     })
                     .map(|(_, v)| v)
                     .sum::<f64>()
