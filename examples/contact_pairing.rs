@@ -87,7 +87,7 @@ fn main() -> mpmcd::Result<()> {
         target_fraction: 0.9,
     }
     .generate()?;
-    let d_mean = (d_max / d_min as f64).ln() / (1.0 / d_min - 1.0 / d_max);
+    let d_mean = (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max);
     let mut settings = SolverSettings {
         dt: 1.0,
         flip: 0.0,
