@@ -14,11 +14,12 @@
 //! (no adaptive retries: dt_min = dt, so every step is taken at the step asked for),
 //! STRAY = wall | body (count only the points outside their own boundary within a cell of
 //! a wall, or the others).
+use mpmcd::compaction_box::CompactionBox;
 use mpmcd::contact::BodyPairing;
 use mpmcd::generate::packing::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
-use mpmcd::{Scene, SolverSettings};
+use mpmcd::SolverSettings;
 use std::io::Write;
 
 fn env_or(name: &str, default: f64) -> f64 {
@@ -78,16 +79,13 @@ fn main() -> mpmcd::Result<()> {
 
     let speed = env_or("SPEED", 2.0);
     let (d_min, d_max) = (2.0e-3, 4.0e-3);
-    let p = PackingSpec {
+    let spec = PackingSpec {
         count,
         d_min,
         d_max,
-        seed: 1,
-        width: None,
-        target_fraction: 0.9,
-    }
-    .generate()?;
-    let d_mean = (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max);
+        ..Default::default()
+    };
+    let p = spec.generate()?;
     let mut settings = SolverSettings {
         dt: 1.0,
         flip: 0.0,
@@ -97,25 +95,18 @@ fn main() -> mpmcd::Result<()> {
     settings.flip = env_or("FLIP", settings.flip);
     settings.contact.relaxation = env_or("REL", settings.contact.relaxation);
     settings.theta = env_or("THETA", settings.theta);
-    let mut s = Scene::new(d_mean / cells, settings)?;
-    s.friction = friction;
-    let m = s.add_material(Material::LinearElastic(LinearElastic::new(
-        10e6, 0.45, 1000.0,
-    )?));
-    for d in &p.discs {
-        s.add_disc(
-            Vec2::new(d.center[0], d.center[1]),
-            d.radius,
-            m,
-            Vec2::zeros(),
-        )?;
-    }
+    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
+    let CompactionBox {
+        scene: mut s,
+        bottom,
+        top,
+        ..
+    } = CompactionBox::new(&p, d_min, d_max, cells, material, settings, speed)?;
     let (lo, hi) = (p.box_min, p.box_max);
-    let bottom = s.add_wall(Vec2::new(0.0, lo[1]), Vec2::new(0.0, 1.0), friction)?;
-    let top = s.add_wall(Vec2::new(0.0, hi[1]), Vec2::new(0.0, -1.0), friction)?;
-    s.add_wall(Vec2::new(lo[0], 0.0), Vec2::new(1.0, 0.0), friction)?;
-    s.add_wall(Vec2::new(hi[0], 0.0), Vec2::new(-1.0, 0.0), friction)?;
-    s.walls[top].velocity = Vec2::new(0.0, -speed);
+    s.friction = friction;
+    for w in &mut s.walls {
+        w.friction = friction;
+    }
     let dt = ratio * s.explicit_limit();
     // SWITCH_PHI: run at the explicit limit up to that packing fraction, then at `dt`
     // (separates the compaction's history from the step's own error).
