@@ -1221,6 +1221,83 @@ pub fn fit_coordination_law(phi: &[f64], z: &[f64], phi_c: f64) -> Option<PowerL
 }
 
 // ---------------------------------------------------------------------------------------
+// The paper's constants against a run.
+
+/// Half-width of the Φ window over which [`PaperDeviation`] averages the stresses for its
+/// ratios (-). At the scripts' 2 m/s loading the bottom-wall stress of one sample is noisy
+/// (dynamic forces, contacts opening and closing); ±0.005 holds tens of samples at the
+/// default step, so the mean is steady, and it is narrow next to the ≈ 0.05 over which
+/// the stress doubles above jamming.
+pub const RATIO_WINDOW: f64 = 0.005;
+
+/// How far a recorded compaction curve is from a model evaluated with the paper's
+/// constants (Eq. 6 with Eqs. 7–9 for elastic particles, Eq. 10 with Eqs. 11–16 for
+/// elasto-plastic ones), on the samples beyond the detected jamming point.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PaperDeviation {
+    /// Samples compared (those after the jamming point with finite σ and model).
+    pub samples: usize,
+    /// Relative L2 deviation ‖σ_sim − σ_model‖₂ / ‖σ_sim‖₂ (-).
+    pub relative_l2: f64,
+    /// Root-mean-square deviation √(mean (σ_sim − σ_model)²) (Pa).
+    pub rms: f64,
+    /// Mean of the ratio σ_sim/σ_model over the samples (-) where σ_model > 0: a single
+    /// factor when the model has the right shape but the wrong scale.
+    pub mean_ratio: f64,
+    /// σ_sim/σ_model at Φ = 0.90: the means of both over the samples with
+    /// |Φ − 0.90| ≤ [`RATIO_WINDOW`] (-); `None` when the curve has no sample there.
+    pub ratio_at_090: Option<f64>,
+    /// The same at Φ = 0.95 (-).
+    pub ratio_at_095: Option<f64>,
+}
+
+impl PaperDeviation {
+    /// Compares recorded stresses σ (Pa) with model stresses (Pa) at the same packing
+    /// fractions Φ (all beyond jamming). `None` when no sample pair is finite.
+    pub fn compare(phi: &[f64], sigma: &[f64], model: &[f64]) -> Option<PaperDeviation> {
+        let pts: Vec<(f64, f64, f64)> = phi
+            .iter()
+            .zip(sigma)
+            .zip(model)
+            .map(|((&p, &s), &m)| (p, s, m))
+            .filter(|(p, s, m)| p.is_finite() && s.is_finite() && m.is_finite())
+            .collect();
+        if pts.is_empty() {
+            return None;
+        }
+        let n = pts.len() as f64;
+        let d2: f64 = pts.iter().map(|(_, s, m)| (s - m) * (s - m)).sum();
+        let s2: f64 = pts.iter().map(|(_, s, _)| s * s).sum();
+        let ratios: Vec<f64> = pts
+            .iter()
+            .filter(|(_, _, m)| *m > 0.0)
+            .map(|(_, s, m)| s / m)
+            .collect();
+        let ratio_at = |target: f64| {
+            let w: Vec<&(f64, f64, f64)> = pts
+                .iter()
+                .filter(|(p, _, _)| (p - target).abs() <= RATIO_WINDOW)
+                .collect();
+            let sim: f64 = w.iter().map(|(_, s, _)| s).sum();
+            let mdl: f64 = w.iter().map(|(_, _, m)| m).sum();
+            (!w.is_empty() && mdl > 0.0).then(|| sim / mdl)
+        };
+        Some(PaperDeviation {
+            samples: pts.len(),
+            relative_l2: if s2 > 0.0 { (d2 / s2).sqrt() } else { f64::NAN },
+            rms: (d2 / n).sqrt(),
+            mean_ratio: if ratios.is_empty() {
+                f64::NAN
+            } else {
+                ratios.iter().sum::<f64>() / ratios.len() as f64
+            },
+            ratio_at_090: ratio_at(0.90),
+            ratio_at_095: ratio_at(0.95),
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // Report.
 
 /// Everything fitted from one compaction curve, with the paper's constants beside.
@@ -1240,6 +1317,10 @@ pub struct FitReport {
     pub coordination: Option<PowerLawFit>,
     /// The paper's values for comparison.
     pub paper: PaperConstants,
+    /// The model with the paper's constants against this curve beyond jamming (Z from
+    /// the fitted Eq. 17 law when there is one, else the recorded Z).
+    #[serde(default)]
+    pub paper_deviation: Option<PaperDeviation>,
 }
 
 /// A recorded compaction: packing fraction Φ (-), stress σ (Pa, compressive positive)
@@ -1281,6 +1362,10 @@ impl FitReport {
         };
         rep.fill_jamming(curve, &j);
         let (p, s, z) = curve.beyond(&j);
+        // Must-show 4: Eq. 6 (Eqs. 7–9) with the paper's fE, fG, pc, c1, c2 and the
+        // particle's own E and ν, unfitted.
+        let paper = ElasticModel::paper(young, poisson);
+        rep.fill_paper_deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
         let free = [
             ElasticParam::FE,
             ElasticParam::FG,
@@ -1311,6 +1396,15 @@ impl FitReport {
         };
         rep.fill_jamming(curve, &j);
         let (p, s, z) = curve.beyond(&j);
+        // Eq. 10 with the paper's constants throughout (elastic part and α = 2.5), the
+        // given E, ν, σy, H, and Eq. 11 counted from this curve's jamming point.
+        let paper = PlasticModel::from_elastic(
+            ElasticModel::paper(elastic.young, elastic.poisson),
+            yield_stress,
+            hardening,
+            j.phi_c,
+        );
+        rep.fill_paper_deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
         if p.len() >= 2 {
             let init = PlasticModel::from_elastic(*elastic, yield_stress, hardening, j.phi_c);
             rep.plastic = Some(fit_plastic(
@@ -1333,6 +1427,7 @@ impl FitReport {
             plastic: None,
             coordination: None,
             paper: PaperConstants::default(),
+            paper_deviation: None,
         }
     }
 
@@ -1340,6 +1435,28 @@ impl FitReport {
         self.jamming = Some(*j);
         self.coordination = fit_coordination_law(&curve.phi, &curve.coordination, j.phi_c);
         self.z_c = self.coordination.map(|c| c.z_c);
+    }
+
+    /// Z for the models at the samples beyond jamming: the fitted Eq. 17 law when there
+    /// is one (the paper: "Z can also be defined as a function of Φ (see Eq. (17))", which
+    /// also smooths the count's jumps), else the recorded Z.
+    pub fn model_coordination(&self, phi: &[f64], z: &[f64]) -> Vec<f64> {
+        match self.coordination {
+            Some(c) => phi.iter().map(|&p| c.law().z(p)).collect(),
+            None => z.to_vec(),
+        }
+    }
+
+    fn fill_paper_deviation(
+        &mut self,
+        phi: &[f64],
+        sigma: &[f64],
+        z: &[f64],
+        model: impl Fn(f64, f64) -> f64,
+    ) {
+        let zm = self.model_coordination(phi, z);
+        let m: Vec<f64> = phi.iter().zip(&zm).map(|(&p, &z)| model(p, z)).collect();
+        self.paper_deviation = PaperDeviation::compare(phi, sigma, &m);
     }
 
     /// Writes the report as RON (temporary file, then rename).
@@ -1452,6 +1569,104 @@ mod tests {
         // H = 0: σp = σy.
         let p0 = PlasticModel::from_elastic(m, 0.4e6, 0.0, 0.8);
         assert_eq!(p0.plastic_stress(0.9, 5.0), 0.4e6);
+    }
+
+    #[test]
+    fn eq6_with_the_paper_constants_matches_a_hand_computation() {
+        // Paper §4: fE = 1.2, fG = 0.2, pc = 0.201, c1 = 1, c2 = 0.23; E = 10 MPa, ν = 0.45.
+        // By hand at Φ = 0.90, Z = 5 (p = 1 − Φ = 0.1):
+        //   1 − p/pc = 1 − 0.1/0.201 = 0.502488
+        //   G = E/(2·1.45) = 3.448276 MPa, λ = Eν/((1+ν)(1−2ν)) = 31.034483 MPa,
+        //   K = λ + μ = 34.482759 MPa (2D, as the paper says below Eq. 6)
+        //   Eq. 8: Eeff = E·0.502488^1.2 = 4.378752 MPa
+        //   Eq. 9: Geff = G·0.502488^0.2 = 3.004880 MPa
+        //   Eq. 7: Meff = Geff(4Geff − Eeff)/(3Geff − Eeff) = 4.952576 MPa
+        //   Eq. 6: Meff/(c1 K Z Φ) = 0.0319166, ln Φ + c2 = 0.1246395,
+        //          σ = 4.952576/(1.0319166)·0.1246395 MPa = 0.5981942 MPa
+        // The paper's sign (tension positive) is −0.598 MPa; the module's is compressive
+        // positive (module docs). Tolerance 1e-6: the hand values carry 7 digits.
+        let m = ElasticModel::paper(E, NU);
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(rel(m.bulk(), 34.482759e6) < 1e-6, "{}", m.bulk());
+        assert!(rel(m.effective_young(0.9), 4.378752e6) < 1e-6);
+        assert!(rel(m.effective_shear(0.9), 3.004880e6) < 1e-6);
+        assert!(rel(m.effective_p_wave(0.9), 4.952576e6) < 1e-6);
+        let s = m.stress(0.9, 5.0);
+        assert!(rel(s, 0.5981942e6) < 1e-6, "σ = {s} Pa");
+        // And at Φ = 0.95, Z = 5.5: 1 − p/pc = 0.751244, Eeff = 7.094750 MPa,
+        // Geff = 3.256553 MPa, Meff = 7.221224 MPa, σ = 1.240752 MPa.
+        assert!(rel(m.stress(0.95, 5.5), 1.240752e6) < 1e-6);
+        // Below 1 − pc = 0.799 both moduli vanish (Eqs. 8–9) and so does σ.
+        assert_eq!(m.stress(0.795, 5.0), 0.0);
+    }
+
+    #[test]
+    fn fit_recovers_the_paper_constants_with_pc_fixed() {
+        // The report's procedure: pc fixed, fE, fG, c1, c2 free, started 30–50 % off.
+        // Data: Eq. 6 with exactly the paper's constants, 60 samples, ±0.5 % noise.
+        let truth = ElasticModel::paper(E, NU);
+        let c = synthetic(60, 0.005, |p, z| truth.stress(p, z));
+        let start = ElasticModel {
+            f_e: 1.7,
+            f_g: 0.3,
+            c1: 0.6,
+            c2: 0.16,
+            ..truth
+        };
+        let free = [
+            ElasticParam::FE,
+            ElasticParam::FG,
+            ElasticParam::C1,
+            ElasticParam::C2,
+        ];
+        let fit = fit_elastic(
+            &c.phi,
+            &c.stress,
+            &c.coordination,
+            &start,
+            &free,
+            Weighting::default(),
+        )
+        .unwrap();
+        assert!(fit.fit.success, "{:?}", fit.fit);
+        // Within 4 standard errors (as in the five-parameter test above), and each
+        // standard error below 25 % of the value (c1 is the weakly determined one).
+        for k in free {
+            let v = fit.fit.get(k.name()).unwrap();
+            let se = fit.fit.std_error(k.name()).unwrap();
+            let t = k.get(&truth);
+            assert!((v - t).abs() < 4.0 * se, "{}: {v} ± {se} vs {t}", k.name());
+            assert!(se < 0.25 * t.abs(), "{}: ± {se}", k.name());
+        }
+    }
+
+    #[test]
+    fn paper_deviation_measures_scale_and_misfit() {
+        let m = ElasticModel::paper(E, NU);
+        let law = z_law();
+        let phi: Vec<f64> = (0..=160).map(|i| 0.81 + 0.16 * i as f64 / 160.0).collect();
+        let model: Vec<f64> = phi.iter().map(|&p| m.stress(p, law.z(p))).collect();
+        // Data = model: no deviation, ratios 1.
+        let d = PaperDeviation::compare(&phi, &model, &model).unwrap();
+        assert_eq!(d.samples, 161);
+        assert!(d.relative_l2 < 1e-15 && d.rms < 1e-6, "{d:?}");
+        assert!((d.ratio_at_090.unwrap() - 1.0).abs() < 1e-12);
+        // Data = model / 4: relative L2 = ‖¾ model‖/‖¼ model‖ = 3, every ratio 1/4.
+        let quarter: Vec<f64> = model.iter().map(|s| 0.25 * s).collect();
+        let d = PaperDeviation::compare(&phi, &quarter, &model).unwrap();
+        assert!((d.relative_l2 - 3.0).abs() < 1e-12, "{d:?}");
+        assert!((d.mean_ratio - 0.25).abs() < 1e-12);
+        assert!((d.ratio_at_090.unwrap() - 0.25).abs() < 1e-12);
+        assert!((d.ratio_at_095.unwrap() - 0.25).abs() < 1e-12);
+        // A curve that stops at 0.93 has no ratio at 0.95; non-finite pairs are skipped.
+        let short: Vec<f64> = phi
+            .iter()
+            .map(|&p| if p <= 0.93 { p } else { f64::NAN })
+            .collect();
+        let d = PaperDeviation::compare(&short, &model, &model).unwrap();
+        assert!(d.ratio_at_095.is_none() && d.ratio_at_090.is_some());
+        assert!(d.samples < 161);
+        assert!(PaperDeviation::compare(&[], &[], &[]).is_none());
     }
 
     #[test]
@@ -1653,12 +1868,21 @@ mod tests {
         let cz = rep.coordination.unwrap();
         assert!((cz.exponent - 0.5).abs() < 0.05, "{cz:?}");
         assert_eq!(rep.paper.alpha, 2.5);
+        // The data are the paper's model (±0.2 % noise, Z from Eq. 17 as the report's
+        // fitted law): the paper-constant deviation is at the noise level; the fitted Zc
+        // and exponent shift Z by well under 1 %, and σ depends on Z only through
+        // Meff/(c1 K Z Φ) ≤ 0.3, hence 1 %.
+        let d = rep.paper_deviation.unwrap();
+        assert!(d.relative_l2 < 0.01, "{d:?}");
+        assert!((d.ratio_at_090.unwrap() - 1.0).abs() < 0.01, "{d:?}");
+        assert!((d.ratio_at_095.unwrap() - 1.0).abs() < 0.01, "{d:?}");
         // RON round trip of the report.
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("fit.ron");
         rep.save_ron(&path).unwrap();
         let back: FitReport = ron::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         assert_eq!(back.jamming, rep.jamming);
+        assert_eq!(back.paper_deviation, rep.paper_deviation);
         // Bad data is an error, not a panic.
         let bad = CompactionCurve {
             phi: vec![0.8],
