@@ -5,6 +5,12 @@
 //
 //   mpmcd scripts/compaction.rhai
 //   mpmcd scripts/compaction.rhai --set material=plastic --set H=1e6
+//   mpmcd scripts/compaction.rhai --set compare=true
+//
+// With `compare=true` it runs four scenes from the same packing, one after another, each
+// in its own folder (elastic/, H0/, H1/, H3/): elastic and von Mises with σy =
+// `yield_stress` and H = 0, 1, 3 MPa (`material` and `H` are then unused), and draws
+// their curves together in phi_sigma_materials.png (Fig. 3b) and plastic_fraction.png.
 
 let count = param("count", 300);
 let d_min = param("d_min", 2.0e-3);        // smallest diameter (m)
@@ -23,33 +29,34 @@ let phi_max = param("phi_max", 0.97);      // final packing fraction
 let cells = param("cells", 6.0);           // cells across the mean diameter
 let dt = param("dt", 5.0e-6);              // time step (s)
 let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
+let compare = param("compare", false);     // the four materials of Figs. 3–5
 
 if d_min <= 0.0 || d_max < d_min {
     throw `d_min = ${d_min} m and d_max = ${d_max} m: need 0 < d_min <= d_max`;
 }
-let mat = if material == "plastic" {
-    von_mises(#{ young: E, poisson: nu, density: rho, yield_stress: yield_stress, hardening: H })
-} else if material == "elastic" {
-    elastic(#{ young: E, poisson: nu, density: rho })
-} else {
+if material != "plastic" && material != "elastic" {
     throw `material = "${material}": allowed "elastic" or "plastic"`;
+}
+// The runs: one unnamed scene (output in the run's folder), or the four of Figs. 3–5.
+let runs = if compare {
+    [
+        #{ name: "elastic", label: "elastic", plastic: false, H: 0.0 },
+        #{ name: "H0", label: "H = 0 MPa", plastic: true, H: 0.0 },
+        #{ name: "H1", label: "H = 1 MPa", plastic: true, H: 1.0e6 },
+        #{ name: "H3", label: "H = 3 MPa", plastic: true, H: 3.0e6 },
+    ]
+} else if material == "plastic" {
+    [#{ label: `plastic, H = ${H / 1.0e6} MPa`, plastic: true, H: H }]
+} else {
+    [#{ label: "elastic", plastic: false, H: 0.0 }]
 };
 
+// One packing for every run: the materials start from the same grains.
 let p = packing(#{ count: count, d_min: d_min, d_max: d_max, seed: seed, target_fraction: phi_start });
 // Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
 let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
-let s = scene(#{ cell: d_mean / cells, dt: dt, flip: 0.0, friction: friction });
-for d in p.discs {
-    s.add_disc(#{ center: d.center, radius: d.radius, material: mat });
-}
 let lo = p.box_min;
 let hi = p.box_max;
-let bottom = s.add_wall(#{ point: [0.0, lo[1]], normal: [0.0, 1.0], friction: friction });
-let top = s.add_wall(#{ point: [0.0, hi[1]], normal: [0.0, -1.0], friction: friction });
-s.add_wall(#{ point: [lo[0], 0.0], normal: [1.0, 0.0], friction: friction });
-s.add_wall(#{ point: [hi[0], 0.0], normal: [-1.0, 0.0], friction: friction });
-top.velocity = [0.0, -speed];
-
 let width = hi[0] - lo[0];
 let h0 = hi[1] - lo[1];
 let phi0 = p.fraction;
@@ -59,77 +66,138 @@ if phi_max <= phi0 {
 if phi_max >= 1.0 {
     throw `phi_max = ${phi_max}: allowed (start fraction, 1)`;
 }
-let height = || top.point[1] - bottom.point[1];
-let phi = |st| st.particle_volume / (width * (top.point[1] - bottom.point[1]));
 
-s.progress = |st| {
-    let f = st.particle_volume / (width * (top.point[1] - bottom.point[1]));
-    #{ fraction: (f - phi0) / (phi_max - phi0),
-       message: `Φ = ${(f * 1000.0).round() / 1000.0}, σ = ${(bottom.normal_force / width / 1000.0).round()} kPa` }
-};
-s.every(dt, |st| {
-    let h = top.point[1] - bottom.point[1];
-    st.record(#{
-        packing_fraction: st.particle_volume / (width * h),
-        stress: bottom.normal_force / width,
-        stress_top: top.normal_force / width,
-        strain: (h / h0).ln(),
-        coordination: st.coordination,
-        mean_max_curvature: st.mean_max_curvature,
-        plastic_fraction: st.plastic_fraction,
-    });
-});
-s.every(vtk_every * h0 / phi0 / speed, |st| st.write_vtk());
-s.run_until(|st| st.particle_volume / (width * (top.point[1] - bottom.point[1])) >= phi_max);
-s.write_vtk();
-
-// ---- Post-processing: the paper's models fitted to this run, and its figures.
-let phi = s.history("packing_fraction");
-let sig = s.history("stress");
-let z = s.history("coordination");
-let kappa = s.history("mean_max_curvature");
-let fit = if material == "plastic" {
-    s.fit_compaction(#{ file: "fit.ron", young: E, poisson: nu, yield_stress: yield_stress, hardening: H })
-} else {
-    s.fit_compaction(#{ file: "fit.ron", young: E, poisson: nu })
-};
-let label = if material == "plastic" { `plastic, H = ${H / 1.0e6} MPa` } else { "elastic" };
-s.plot(#{ file: "phi_sigma.png", title: "Packing fraction against applied stress (Fig. 3b)",
-          x_label: "applied stress σ (Pa)", y_label: "packing fraction Φ",
-          series: [#{ label: label, x: sig, y: phi }] });
-s.plot(#{ file: "curvature.png", title: "Mean maximum particle curvature (Fig. 3a)",
-          x_label: "applied stress σ (Pa)", y_label: "κ·⟨d⟩",
-          series: [#{ label: label, x: sig, y: kappa }] });
-if "phi_c" in fit {
-    let pc = fit.phi_c;
-    let sc = fit.sigma_c;
-    let ds = [];
-    for x in sig { ds.push(x - sc); }
-    let dm = [];
-    for x in fit.model_stress { dm.push(x - sc); }
-    let dp = [];
-    for x in fit.paper_stress { dp.push(x - sc); }
-    s.plot(#{ file: "excess_stress.png", title: "Excess stress beyond jamming (Fig. 4)",
-              x_label: "packing fraction Φ", y_label: "σ − σc (Pa)",
-              series: [#{ label: label, x: phi, y: ds, style: "markers" },
-                       #{ label: "model, fitted constants", x: fit.model_phi, y: dm },
-                       #{ label: "model, paper's constants", x: fit.model_phi, y: dp, style: "dashed" }] });
-    if "z_c" in fit {
-        let zc = fit.z_c;
-        let dphi = [];
-        let dz = [];
-        for i in 0..phi.len() {
-            if phi[i] > pc && z[i] > zc { dphi.push(phi[i] - pc); dz.push(z[i] - zc); }
-        }
-        if dphi.len() > 1 {
-            let half = [];
-            let a = dz[dz.len() - 1] / dphi[dphi.len() - 1].sqrt();
-            for x in dphi { half.push(a * x.sqrt()); }
-            s.plot(#{ file: "coordination.png", title: "Excess coordination (Fig. 5, Eq. 17)",
-                      x_label: "Φ − Φc", y_label: "Z − Zc", log_x: true, log_y: true,
-                      series: [#{ label: label, x: dphi, y: dz, style: "markers" },
-                               #{ label: "slope 1/2", x: dphi, y: half, style: "dashed" }] });
-        }
+// Curves of all runs, for the comparison plots.
+let phi_sigma = [];
+let fp_curves = [];
+let elastic_fit = ();
+for run in runs {
+    let H = run.H;
+    let label = run.label;
+    let mat = if run.plastic {
+        von_mises(#{ young: E, poisson: nu, density: rho, yield_stress: yield_stress, hardening: H })
+    } else {
+        elastic(#{ young: E, poisson: nu, density: rho })
+    };
+    let settings = #{ cell: d_mean / cells, dt: dt, flip: 0.0, friction: friction };
+    if compare {
+        settings.name = run.name;
     }
-    print(`jamming Φc = ${pc}, σc = ${sc} Pa; Z exponent ${fit.z_exponent ?? "n/a"}`);
+    let s = scene(settings);
+    for d in p.discs {
+        s.add_disc(#{ center: d.center, radius: d.radius, material: mat });
+    }
+    let bottom = s.add_wall(#{ point: [0.0, lo[1]], normal: [0.0, 1.0], friction: friction });
+    let top = s.add_wall(#{ point: [0.0, hi[1]], normal: [0.0, -1.0], friction: friction });
+    s.add_wall(#{ point: [lo[0], 0.0], normal: [1.0, 0.0], friction: friction });
+    s.add_wall(#{ point: [hi[0], 0.0], normal: [-1.0, 0.0], friction: friction });
+    top.velocity = [0.0, -speed];
+
+    let prefix = if compare { `${run.name}: ` } else { "" };
+    s.progress = |st| {
+        let f = st.particle_volume / (width * (top.point[1] - bottom.point[1]));
+        #{ fraction: (f - phi0) / (phi_max - phi0),
+           message: `${prefix}Φ = ${(f * 1000.0).round() / 1000.0}, σ = ${(bottom.normal_force / width / 1000.0).round()} kPa` }
+    };
+    s.every(dt, |st| {
+        let h = top.point[1] - bottom.point[1];
+        st.record(#{
+            packing_fraction: st.particle_volume / (width * h),
+            stress: bottom.normal_force / width,
+            stress_top: top.normal_force / width,
+            strain: (h / h0).ln(),
+            coordination: st.coordination,
+            mean_max_curvature: st.mean_max_curvature,
+            plastic_fraction: st.plastic_fraction,
+        });
+    });
+    s.every(vtk_every * h0 / phi0 / speed, |st| st.write_vtk());
+    s.run_until(|st| st.particle_volume / (width * (top.point[1] - bottom.point[1])) >= phi_max);
+    s.write_vtk();
+
+    // ---- Post-processing: the paper's models fitted to this run, and its figures.
+    let phi = s.history("packing_fraction");
+    let sig = s.history("stress");
+    let z = s.history("coordination");
+    let kappa = s.history("mean_max_curvature");
+    let fit = if run.plastic {
+        // The paper's procedure (§4): the plastic fit keeps the elastic constants fixed,
+        // those fitted to the elastic run when there is one, else the paper's.
+        let fm = #{ file: "fit.ron", young: E, poisson: nu, yield_stress: yield_stress, hardening: H };
+        if elastic_fit != () {
+            fm.f_e = elastic_fit.f_e;
+            fm.f_g = elastic_fit.f_g;
+            fm.p_c = elastic_fit.p_c;
+            fm.c1 = elastic_fit.c1;
+            fm.c2 = elastic_fit.c2;
+        }
+        s.fit_compaction(fm)
+    } else {
+        s.fit_compaction(#{ file: "fit.ron", young: E, poisson: nu })
+    };
+    if !run.plastic && "f_e" in fit {
+        elastic_fit = fit;
+    }
+    s.plot(#{ file: "phi_sigma.png", title: "Packing fraction against applied stress (Fig. 3b)",
+              x_label: "applied stress σ (Pa)", y_label: "packing fraction Φ",
+              series: [#{ label: label, x: sig, y: phi }] });
+    s.plot(#{ file: "curvature.png", title: "Mean maximum particle curvature (Fig. 3a)",
+              x_label: "applied stress σ (Pa)", y_label: "κ·⟨d⟩",
+              series: [#{ label: label, x: sig, y: kappa }] });
+    if "phi_c" in fit {
+        let pc = fit.phi_c;
+        let sc = fit.sigma_c;
+        let ds = [];
+        for x in sig { ds.push(x - sc); }
+        let dm = [];
+        for x in fit.model_stress { dm.push(x - sc); }
+        let dp = [];
+        for x in fit.paper_stress { dp.push(x - sc); }
+        s.plot(#{ file: "excess_stress.png", title: "Excess stress beyond jamming (Fig. 4)",
+                  x_label: "packing fraction Φ", y_label: "σ − σc (Pa)",
+                  series: [#{ label: label, x: phi, y: ds, style: "markers" },
+                           #{ label: "model, fitted constants", x: fit.model_phi, y: dm },
+                           #{ label: "model, paper's constants", x: fit.model_phi, y: dp, style: "dashed" }] });
+        if "z_c" in fit {
+            let zc = fit.z_c;
+            let dphi = [];
+            let dz = [];
+            for i in 0..phi.len() {
+                if phi[i] > pc && z[i] > zc { dphi.push(phi[i] - pc); dz.push(z[i] - zc); }
+            }
+            if dphi.len() > 1 {
+                let half = [];
+                let a = dz[dz.len() - 1] / dphi[dphi.len() - 1].sqrt();
+                for x in dphi { half.push(a * x.sqrt()); }
+                s.plot(#{ file: "coordination.png", title: "Excess coordination (Fig. 5, Eq. 17)",
+                          x_label: "Φ − Φc", y_label: "Z − Zc", log_x: true, log_y: true,
+                          series: [#{ label: label, x: dphi, y: dz, style: "markers" },
+                                   #{ label: "slope 1/2", x: dphi, y: half, style: "dashed" }] });
+            }
+        }
+        print(`${prefix}jamming Φc = ${pc}, σc = ${sc} Pa; Z exponent ${fit.z_exponent ?? "n/a"}`);
+    }
+    phi_sigma.push(#{ label: label, x: sig, y: phi });
+    if run.plastic {
+        fp_curves.push(#{ label: label, x: phi, y: s.history("plastic_fraction") });
+    }
+}
+
+if compare {
+    plot(#{ file: "phi_sigma_materials.png",
+            title: `Packing fraction against applied stress (Fig. 3b): E = ${E / 1.0e6} MPa, σy = ${yield_stress / 1.0e6} MPa`,
+            x_label: "applied stress σ (Pa)", y_label: "packing fraction Φ",
+            series: phi_sigma });
+    // Eq. 11 with the paper's α = 2.5 and Φc = 0.8, for reference.
+    let pf = [];
+    let pl = [];
+    for i in 0..=40 {
+        let f = 0.8 + (phi_max - 0.8) * i / 40.0;
+        pf.push(f);
+        pl.push(2.5 * (f / 0.8).ln());
+    }
+    fp_curves.push(#{ label: "Eq. 11, paper's α = 2.5, Φc = 0.8", x: pf, y: pl, style: "dashed" });
+    plot(#{ file: "plastic_fraction.png", title: "Plastic volume fraction (Eq. 11)",
+            x_label: "packing fraction Φ", y_label: "plastic fraction fp",
+            series: fp_curves });
 }

@@ -1241,9 +1241,6 @@ pub struct PaperDeviation {
     pub relative_l2: f64,
     /// Root-mean-square deviation √(mean (σ_sim − σ_model)²) (Pa).
     pub rms: f64,
-    /// Mean of the ratio σ_sim/σ_model over the samples (-) where σ_model > 0: a single
-    /// factor when the model has the right shape but the wrong scale.
-    pub mean_ratio: f64,
     /// σ_sim/σ_model at Φ = 0.90: the means of both over the samples with
     /// |Φ − 0.90| ≤ [`RATIO_WINDOW`] (-); `None` when the curve has no sample there.
     pub ratio_at_090: Option<f64>,
@@ -1268,11 +1265,6 @@ impl PaperDeviation {
         let n = pts.len() as f64;
         let d2: f64 = pts.iter().map(|(_, s, m)| (s - m) * (s - m)).sum();
         let s2: f64 = pts.iter().map(|(_, s, _)| s * s).sum();
-        let ratios: Vec<f64> = pts
-            .iter()
-            .filter(|(_, _, m)| *m > 0.0)
-            .map(|(_, s, m)| s / m)
-            .collect();
         let ratio_at = |target: f64| {
             let w: Vec<&(f64, f64, f64)> = pts
                 .iter()
@@ -1286,11 +1278,6 @@ impl PaperDeviation {
             samples: pts.len(),
             relative_l2: if s2 > 0.0 { (d2 / s2).sqrt() } else { f64::NAN },
             rms: (d2 / n).sqrt(),
-            mean_ratio: if ratios.is_empty() {
-                f64::NAN
-            } else {
-                ratios.iter().sum::<f64>() / ratios.len() as f64
-            },
             ratio_at_090: ratio_at(0.90),
             ratio_at_095: ratio_at(0.95),
         })
@@ -1655,7 +1642,6 @@ mod tests {
         let quarter: Vec<f64> = model.iter().map(|s| 0.25 * s).collect();
         let d = PaperDeviation::compare(&phi, &quarter, &model).unwrap();
         assert!((d.relative_l2 - 3.0).abs() < 1e-12, "{d:?}");
-        assert!((d.mean_ratio - 0.25).abs() < 1e-12);
         assert!((d.ratio_at_090.unwrap() - 0.25).abs() < 1e-12);
         assert!((d.ratio_at_095.unwrap() - 0.25).abs() < 1e-12);
         // A curve that stops at 0.93 has no ratio at 0.95; non-finite pairs are skipped.

@@ -1,6 +1,7 @@
 //! The compaction experiment (paper §4) on a small assembly: bad input is refused before
-//! any stepping, the run reaches its target packing fraction through jamming, and the
-//! stress needed for a given Φ above jamming is ordered by the material's stiffness.
+//! any stepping, the run reaches its target packing fraction through jamming, the stress
+//! needed for a given Φ above jamming is ordered by the material's stiffness, and the
+//! plastic runs leave the elastic one below the yield stress (issue 5, must-show 2).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -70,23 +71,66 @@ fn bad_input_is_refused_before_stepping() {
     }
 }
 
+/// Mean stress (Pa) of the samples with Φ in [lo, hi), `None` when there is none.
+fn mean_in(phi: &[f64], sigma: &[f64], lo: f64, hi: f64) -> Option<f64> {
+    let sel: Vec<f64> = phi
+        .iter()
+        .zip(sigma)
+        .filter(|(p, _)| (lo..hi).contains(*p))
+        .map(|(_, s)| *s)
+        .collect();
+    (!sel.is_empty()).then(|| sel.iter().sum::<f64>() / sel.len() as f64)
+}
+
+/// Where a plastic run leaves the elastic one (paper §4, Fig. 3: "the plastic results
+/// diverge from the elastic ones for σ ≳ 0.35 MPa"). Both curves are averaged over Φ bins
+/// of width 0.01 (a bin holds ~20 samples at 30 discs; single samples are too noisy at
+/// 2 m/s to compare); bins where the elastic stress is below 0.01 σy are left out (there
+/// the ratio is 0/0 noise). The departure is the first bin from which the ratio
+/// σ_plastic/σ_elastic stays below 0.9 to the end ("for good": a ratio that dips and
+/// recovers is noise, not departure); returned is the plastic run's mean stress there
+/// (Pa), or `None` when the ratio never stays below 0.9.
+fn departure_stress(
+    elastic: &(Vec<f64>, Vec<f64>),
+    plastic: &(Vec<f64>, Vec<f64>),
+    yield_stress: f64,
+    phi_end: f64,
+) -> Option<f64> {
+    let width = 0.01;
+    let mut bins = Vec::new();
+    let mut lo = 0.7;
+    while lo + width <= phi_end + 1e-12 {
+        let e = mean_in(&elastic.0, &elastic.1, lo, lo + width);
+        let p = mean_in(&plastic.0, &plastic.1, lo, lo + width);
+        if let (Some(e), Some(p)) = (e, p) {
+            if e > 0.01 * yield_stress {
+                bins.push((p / e, p));
+            }
+        }
+        lo += width;
+    }
+    let last_above = bins.iter().rposition(|(r, _)| *r >= 0.9);
+    let first_below = match last_above {
+        Some(k) => k + 1,
+        None => 0,
+    };
+    bins.get(first_below).map(|(_, p)| *p)
+}
+
 #[test]
 fn compaction_passes_jamming_and_orders_materials() {
+    // The four materials of the paper's Figs. 3–5 as four scenes of one run, from the same
+    // packing (the script generates it once).
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, Vec<&str>); 3] = [
-        ("elastic", vec![]),
-        ("h3", vec!["--set", "material=plastic", "--set", "H=3e6"]),
-        ("h0", vec!["--set", "material=plastic", "--set", "H=0.0"]),
-    ];
-    let mut at_phi = Vec::new();
-    for (name, extra) in &cases {
+    let o = run(dir.path(), &["--set", "compare=true"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.path().join("phi_sigma_materials.png").exists());
+    assert!(dir.path().join("plastic_fraction.png").exists());
+    let names = ["elastic", "H3", "H1", "H0"];
+    let yield_stress = 0.4e6; // the script's default σy (Pa)
+    let mut curves = Vec::new();
+    for name in names {
         let out = dir.path().join(name);
-        let o = run(&out, extra);
-        assert!(
-            o.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
         let phi = column(&out, "packing_fraction");
         let sigma = column(&out, "stress");
         assert!(*phi.last().unwrap() >= 0.93, "{name} reaches the target");
@@ -94,27 +138,55 @@ fn compaction_passes_jamming_and_orders_materials() {
             phi.iter().chain(&sigma).all(|x| x.is_finite()),
             "{name}: finite history"
         );
-        // Stress at Φ = 0.9: averaged over the samples in [0.895, 0.905] (the dynamic
-        // loading at 2 m/s makes single samples noisy).
-        let sel: Vec<f64> = phi
-            .iter()
-            .zip(&sigma)
-            .filter(|(p, _)| (0.895..0.905).contains(*p))
-            .map(|(_, s)| *s)
-            .collect();
-        assert!(!sel.is_empty());
-        at_phi.push(sel.iter().sum::<f64>() / sel.len() as f64);
-        // The fit report exists and found the jamming point near the hard-disc value
-        // (0.78–0.84 for this small, wall-bounded assembly).
+        // Same packing: every scene starts from the same packing fraction.
+        assert_eq!(
+            phi[0],
+            column(&dir.path().join("elastic"), "packing_fraction")[0]
+        );
+        // The fit report found the jamming point near the hard-disc value: 0.75–0.85
+        // (the paper's Φc ≈ 0.8; a 30-disc, wall-bounded assembly jams lower than a large
+        // one, the 300-disc default run detects 0.85 because of the dynamic loading).
         let fit = std::fs::read_to_string(out.join("fit.ron")).unwrap();
-        assert!(fit.contains("phi_c"), "{name}: {fit}");
+        let phi_c: f64 = fit
+            .split("phi_c:")
+            .nth(1)
+            .and_then(|t| t.split(',').next())
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no phi_c in {fit}"));
+        assert!((0.75..0.85).contains(&phi_c), "{name}: Φc = {phi_c}");
+        assert!(fit.contains("paper_deviation: Some"), "{name}: {fit}");
+        curves.push((phi, sigma));
     }
-    // Paper Fig. 3b: the stress needed for a given Φ is ordered elastic > H = 3 > H = 0 MPa.
-    assert!(
-        at_phi[0] > at_phi[1] && at_phi[1] > at_phi[2],
-        "σ(Φ = 0.9): elastic {:.3e}, H=3 {:.3e}, H=0 {:.3e} Pa",
-        at_phi[0],
-        at_phi[1],
-        at_phi[2]
-    );
+    // Paper Fig. 3b: the stress needed for a given Φ above jamming is ordered
+    // elastic > H = 3 > H = 1 > H = 0 MPa. Checked at Φ = 0.90 and 0.92, each the mean
+    // over [Φ − 0.005, Φ + 0.005) (the dynamic loading at 2 m/s makes single samples
+    // noisy).
+    for target in [0.90, 0.92] {
+        let s: Vec<f64> = curves
+            .iter()
+            .map(|(p, s)| mean_in(p, s, target - 0.005, target + 0.005).unwrap())
+            .collect();
+        assert!(
+            s[0] > s[1] && s[1] > s[2] && s[2] > s[3],
+            "σ(Φ = {target}): elastic {:.3e}, H=3 {:.3e}, H=1 {:.3e}, H=0 {:.3e} Pa",
+            s[0],
+            s[1],
+            s[2],
+            s[3]
+        );
+    }
+    // The plastic runs leave the elastic one at a stress of a few tenths of σy (paper:
+    // 0.35 MPa for σy = 0.4 MPa, below σy because the particles do not all yield at
+    // once). Range (0.05, 1.0) σy: above the jamming-onset noise (the stress there is a
+    // few 0.01 σy), and below σy: the contact zones concentrate stress, so discs yield
+    // locally while the applied (mean) stress is still below σy; a departure at or above
+    // σy would mean the plasticity does not act through the contacts.
+    for (k, name) in names.iter().enumerate().skip(1) {
+        let d = departure_stress(&curves[0], &curves[k], yield_stress, 0.93);
+        let d = d.unwrap_or_else(|| panic!("{name} never leaves the elastic curve"));
+        assert!(
+            (0.05 * yield_stress..1.0 * yield_stress).contains(&d),
+            "{name}: departs at σ = {d:.3e} Pa"
+        );
+    }
 }
