@@ -211,6 +211,18 @@ impl ElasticModel {
         }
     }
 
+    /// The paper's constants with its two jamming relations applied to a given jamming
+    /// point Φc: pc = 1 − Φc and c2 = −ln Φc (§4: "pc = 0.201 (≈ 1 − Φc)", "c2 = 0.23
+    /// (≈ −ln(Φc))"), fE, fG, c1 as published. For a run that jams away from the paper's
+    /// Φc ≈ 0.8 this separates a shifted jamming point from a different stress growth.
+    pub fn paper_at_jamming(young: f64, poisson: f64, phi_c: f64) -> Self {
+        ElasticModel {
+            p_c: 1.0 - phi_c,
+            c2: -phi_c.ln(),
+            ..ElasticModel::paper(young, poisson)
+        }
+    }
+
     /// Shear modulus G (Pa).
     pub fn shear(&self) -> f64 {
         shear_modulus(self.young, self.poisson)
@@ -1308,6 +1320,10 @@ pub struct FitReport {
     /// the fitted Eq. 17 law when there is one, else the recorded Z).
     #[serde(default)]
     pub paper_deviation: Option<PaperDeviation>,
+    /// The same with pc = 1 − Φc and c2 = −ln Φc of this curve's jamming point
+    /// ([`ElasticModel::paper_at_jamming`]), the paper's other constants unchanged.
+    #[serde(default)]
+    pub paper_deviation_own_jamming: Option<PaperDeviation>,
 }
 
 /// A recorded compaction: packing fraction Φ (-), stress σ (Pa, compressive positive)
@@ -1352,7 +1368,9 @@ impl FitReport {
         // Must-show 4: Eq. 6 (Eqs. 7–9) with the paper's fE, fG, pc, c1, c2 and the
         // particle's own E and ν, unfitted.
         let paper = ElasticModel::paper(young, poisson);
-        rep.fill_paper_deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
+        rep.paper_deviation = rep.deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
+        let own = ElasticModel::paper_at_jamming(young, poisson, j.phi_c);
+        rep.paper_deviation_own_jamming = rep.deviation(&p, &s, &z, |phi, z| own.stress(phi, z));
         let free = [
             ElasticParam::FE,
             ElasticParam::FG,
@@ -1391,7 +1409,14 @@ impl FitReport {
             hardening,
             j.phi_c,
         );
-        rep.fill_paper_deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
+        rep.paper_deviation = rep.deviation(&p, &s, &z, |phi, z| paper.stress(phi, z));
+        let own = PlasticModel::from_elastic(
+            ElasticModel::paper_at_jamming(elastic.young, elastic.poisson, j.phi_c),
+            yield_stress,
+            hardening,
+            j.phi_c,
+        );
+        rep.paper_deviation_own_jamming = rep.deviation(&p, &s, &z, |phi, z| own.stress(phi, z));
         if p.len() >= 2 {
             let init = PlasticModel::from_elastic(*elastic, yield_stress, hardening, j.phi_c);
             rep.plastic = Some(fit_plastic(
@@ -1415,6 +1440,7 @@ impl FitReport {
             coordination: None,
             paper: PaperConstants::default(),
             paper_deviation: None,
+            paper_deviation_own_jamming: None,
         }
     }
 
@@ -1434,16 +1460,16 @@ impl FitReport {
         }
     }
 
-    fn fill_paper_deviation(
-        &mut self,
+    fn deviation(
+        &self,
         phi: &[f64],
         sigma: &[f64],
         z: &[f64],
         model: impl Fn(f64, f64) -> f64,
-    ) {
+    ) -> Option<PaperDeviation> {
         let zm = self.model_coordination(phi, z);
         let m: Vec<f64> = phi.iter().zip(&zm).map(|(&p, &z)| model(p, z)).collect();
-        self.paper_deviation = PaperDeviation::compare(phi, sigma, &m);
+        PaperDeviation::compare(phi, sigma, &m)
     }
 
     /// Writes the report as RON (temporary file, then rename).
@@ -1585,6 +1611,19 @@ mod tests {
         assert!(rel(m.stress(0.95, 5.5), 1.240752e6) < 1e-6);
         // Below 1 − pc = 0.799 both moduli vanish (Eqs. 8–9) and so does σ.
         assert_eq!(m.stress(0.795, 5.0), 0.0);
+        // The jamming relations at Φc = 0.85: pc = 0.15, c2 = −ln 0.85 = 0.1625189; at
+        // Φ = 0.90 (1 − p/pc = 1/3) by hand: Eeff = E (1/3)^1.2 = 2.675805 MPa, Geff =
+        // G (1/3)^0.2 = 2.768074 MPa, Meff = 4.129422 MPa, Meff/(K·5·0.9) = 0.0266118,
+        // ln 0.9 + c2 = 0.0571584, σ = 4.129422/1.0266118 · 0.0571584 MPa = 0.2299128 MPa.
+        let j = ElasticModel::paper_at_jamming(E, NU, 0.85);
+        assert!((j.p_c - 0.15).abs() < 1e-12 && rel(j.c2, 0.1625189) < 1e-6);
+        assert!(rel(j.effective_p_wave(0.9), 4.129422e6) < 1e-6);
+        assert!(
+            rel(j.stress(0.9, 5.0), 0.2299128e6) < 1e-6,
+            "{}",
+            j.stress(0.9, 5.0)
+        );
+        assert_eq!(j.stress(0.85, 5.0), 0.0);
     }
 
     #[test]
