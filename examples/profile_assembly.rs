@@ -69,7 +69,7 @@ fn main() -> mpmcd::Result<()> {
                 worst,
                 c.x,
                 c.y,
-                (b.volume() / 3.14159).sqrt(),
+                (b.volume() / std::f64::consts::PI).sqrt(),
                 b.points.position[qi].x,
                 b.points.position[qi].y,
                 qm
