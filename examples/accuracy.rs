@@ -41,9 +41,9 @@ const NU: f64 = 0.45;
 const RHO: f64 = 1000.0;
 /// Disc diameter of single_disc.rhai (m).
 const DISC_D: f64 = 0.06;
-/// Mean diameter of compaction.rhai's 2–4 mm d⁻² law: ln(d_max/d_min)/(1/d_min − 1/d_max) (m).
+/// Mean diameter of compaction.rhai's 2–4 mm d⁻² law (m).
 fn compaction_d_mean() -> f64 {
-    (2.0f64).ln() / (1.0 / 2e-3 - 1.0 / 4e-3)
+    mpmcd::generate::mean_diameter(2e-3, 4e-3)
 }
 
 /// P-wave speed of plane strain, c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν))) (m/s).

@@ -27,13 +27,23 @@ let friction = param("friction", 0.0);     // Coulomb coefficient, discs and wal
 let phi_start = param("phi_start", 0.9);   // packing stops at jamming or at this fraction
 let phi_max = param("phi_max", 0.97);      // final packing fraction
 let cells = param("cells", 6.0);           // cells across the mean diameter
-let dt = param("dt", 5.0e-6);              // time step (s)
-let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
-let compare = param("compare", false);     // the four materials of Figs. 3–5
-
 if d_min <= 0.0 || d_max < d_min {
     throw `d_min = ${d_min} m and d_max = ${d_max} m: need 0 < d_min <= d_max`;
 }
+// Time step (s). Default: the explicit limit cell/c_p of the discs' material, with
+// c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν))) the P-wave speed: the implicit scheme is stable far
+// beyond it, but the σ–Φ curve is not converged in dt there (docs/accuracy.md: at 6
+// cells a 3× larger step lowers σ by ≈ 20%, 10× by ≈ 40%). 2.37 µs with the defaults.
+// (Out-of-range E, ν, ρ or cells leave the default at 5 µs so that the engine's own
+// check names the bad parameter.)
+let valid = E > 0.0 && rho > 0.0 && nu > -1.0 && nu < 0.5 && cells > 0.0;
+let c_p = if valid { (E * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt() } else { 0.0 };
+// Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
+let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
+let dt = param("dt", if valid { d_mean / cells / c_p } else { 5.0e-6 });
+let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
+let compare = param("compare", false);     // the four materials of Figs. 3–5
+
 if material != "plastic" && material != "elastic" {
     throw `material = "${material}": allowed "elastic" or "plastic"`;
 }
@@ -53,8 +63,6 @@ let runs = if compare {
 
 // One packing for every run: the materials start from the same grains.
 let p = packing(#{ count: count, d_min: d_min, d_max: d_max, seed: seed, target_fraction: phi_start });
-// Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
-let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
 let lo = p.box_min;
 let hi = p.box_max;
 let width = hi[0] - lo[0];
