@@ -15,7 +15,7 @@ use faer::{MatMut, Side};
 use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::grid::Patch;
-use crate::material::{Material, MaterialState};
+use crate::material::{Material, MaterialState, Volumetric};
 use crate::math::banded::BandedCholesky;
 use crate::math::{hencky_increment, polar_rotation, Mat2, Mat3, Sym, Vec2};
 use crate::shape::Stencil;
@@ -148,7 +148,10 @@ pub struct BodySolver {
     colptr: Vec<usize>,
     rowidx: Vec<usize>,
     values: Vec<f64>,
-    rank: Vec<[i16; 49]>,
+    /// Position of each neighbour within a node's column of the pattern, for offsets
+    /// within ±`pattern_reach` nodes: `rank[j·w² + (dy + reach)·w + dx + reach]`,
+    /// w = 2·reach + 1 (−1 when the neighbour is inactive).
+    rank: Vec<i16>,
     pattern_nodes: Vec<[i64; 2]>,
     symbolic_mat: Option<SymbolicSparseColMat<usize>>,
     symbolic: Option<SymbolicLlt<usize>>,
@@ -156,7 +159,78 @@ pub struct BodySolver {
     /// Half-bandwidth of the pattern in dof (max row − column).
     bandwidth: usize,
     banded: Option<BandedCholesky>,
+    /// Nodal projection of the anti-locking option (`None`: standard volumetric strain).
+    fbar: Option<Projection>,
+    /// Node reach of the matrix pattern (3: a point couples its 4×4 stencil;
+    /// [`FBAR_REACH`] with the projection, whose B̄ spans BBAR × BBAR nodes).
+    pattern_reach: i64,
 }
+
+/// The points' volume change projected onto the grid nodes with the bilinear hat
+/// functions N̂ of the cells (see [`Volumetric::FBar`]): for a point field a_q,
+/// â_I = Σ_q N̂_I(x_q) V_q a_q / W_I, W_I = Σ_q N̂_I(x_q) V_q, and back at a point
+/// ā_p = Σ_I N̂_I(x_p) â_I (Coombs et al. 2018, the nodal-averaged J̄). The projected
+/// field is continuous, so the pressure has no cell-to-cell jump; Σ_p V_p ā_p = Σ_q V_q a_q
+/// (partition of unity of N̂), so the body's volume change is kept exactly.
+#[derive(Default)]
+struct Projection {
+    /// Coarse node → projection node index.
+    index_of: std::collections::HashMap<[i64; 2], u32>,
+    /// Per point: the projection nodes of its coarse cell's corners (i, j), (i+1, j),
+    /// (i, j+1), (i+1, j+1), i = ⌊x/(COARSEN·h)⌋, and their weights N̂.
+    corner: Vec<[u32; 4]>,
+    weight: Vec<[f64; 4]>,
+    /// W_I (m²/m).
+    volume: Vec<f64>,
+    /// Coarse integer coordinates of each projection node.
+    node: Vec<[i64; 2]>,
+    /// β_I = Σ_q N̂_I(x_q) V_q ∇N(x_q) / W_I on the BETA × BETA fine nodes from
+    /// COARSEN·I − (COARSEN + 1) (1/m): the projected divergence row,
+    /// θ̂_I = Σ_J β_IJ · Δu_J.
+    grad: Vec<[Vec2; BETA * BETA]>,
+    /// Per point: projected volume ratio J̄ at the last residual evaluation (-).
+    jbar: Vec<f64>,
+    /// Per point: projected θ (small kinematics) or J (finite) at the last evaluation.
+    mean: Vec<f64>,
+    /// Scratch per projection node.
+    acc_a: Vec<f64>,
+    acc_b: Vec<f64>,
+}
+
+impl Projection {
+    /// Projects the point field `a` (into `out`) through the nodes, using `acc` as scratch.
+    fn smooth(&self, a: &[f64], vol: &[f64], acc: &mut Vec<f64>, out: &mut Vec<f64>) {
+        acc.clear();
+        acc.resize(self.volume.len(), 0.0);
+        for q in 0..a.len() {
+            for c in 0..4 {
+                acc[self.corner[q][c] as usize] += self.weight[q][c] * vol[q] * a[q];
+            }
+        }
+        for (x, w) in acc.iter_mut().zip(&self.volume) {
+            // W_I = 0 only when every point's weight on I is 0: then â_I is never used.
+            if *w > 0.0 {
+                *x /= *w;
+            }
+        }
+        out.clear();
+        out.extend((0..a.len()).map(|q| (0..4).map(|c| self.weight[q][c] * acc[self.corner[q][c] as usize]).sum::<f64>()));
+    }
+}
+
+/// Spacing of the projection nodes in cells. 2: the pressure is bilinear on a grid twice
+/// as coarse as the velocity's, the analogue of the Taylor–Hood pair (Q2 velocity, Q1
+/// pressure on the same macro-elements) which satisfies the inf-sup condition. On the
+/// velocity grid itself (1) the projected pressure had a node-to-node oscillation at
+/// ν = 0.49 (the squeezed-disc checkerboard ratio 1.0, no better than without the
+/// option), as equal-order pairs do.
+const COARSEN: usize = 2;
+/// Side of a projection node's β block: the B-spline nodes its points touch.
+const BETA: usize = 2 * COARSEN + 3;
+/// Side of a point's B̄ block: the union of its coarse cell's four β blocks.
+const BBAR: usize = 3 * COARSEN + 3;
+/// Node reach of the matrix pattern with the projection (largest offset in a B̄ block).
+const FBAR_REACH: i64 = BBAR as i64 - 1;
 
 /// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
 /// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies).
@@ -183,8 +257,21 @@ impl BodySolver {
             .map(|s| s as usize)
     }
 
-    /// Particle → grid: nodal mass, velocity vⁿ, internal force at n, body force.
+    /// Particle → grid with the standard volumetric strain, see
+    /// [`particle_to_grid_with`](Self::particle_to_grid_with).
     pub fn particle_to_grid(&mut self, body: &Body, cell: f64, gravity: Vec2) {
+        self.particle_to_grid_with(body, cell, gravity, Volumetric::Standard)
+    }
+
+    /// Particle → grid: nodal mass, velocity vⁿ, internal force at n, body force; with
+    /// [`Volumetric::FBar`] also the cell groups, and the force at n is the B̄ one.
+    pub fn particle_to_grid_with(
+        &mut self,
+        body: &Body,
+        cell: f64,
+        gravity: Vec2,
+        volumetric: Volumetric,
+    ) {
         let pts = &body.points;
         let (lo, hi) = body.bounds();
         self.patch = Patch::covering(lo, hi, cell);
@@ -248,6 +335,85 @@ impl BodySolver {
                 }
             }
         }
+        let reuse = self.fbar.take().unwrap_or_default();
+        self.fbar = match volumetric {
+            Volumetric::Standard => None,
+            Volumetric::FBar => Some(self.projection(body, cell, reuse)),
+        };
+        if let Some(pr) = &self.fbar {
+            // f = −Σ V B̄ᵀσ: the point's own in-plane mean stress s = ½(σxx + σyy) acting
+            // through ∇N is replaced by the projected ŝ (see `residual_fbar`).
+            let sm: Vec<f64> = pts
+                .state
+                .iter()
+                .map(|st| 0.5 * (st.stress.xx + st.stress.yy))
+                .collect();
+            let (mut acc, mut proj) = (Vec::new(), Vec::new());
+            pr.smooth(&sm, &pts.volume, &mut acc, &mut proj);
+            for p in 0..pts.len() {
+                let c = pts.volume[p] * (proj[p] - sm[p]);
+                let st = &self.stencils[p];
+                for k in 0..16 {
+                    let s = self.slots[p][k];
+                    if s != NO_SLOT {
+                        self.f_n[s as usize] -= c * st.g[k];
+                    }
+                }
+            }
+        }
+    }
+
+    /// The projection nodes and weights of the body's points (see [`Projection`]).
+    fn projection(&self, body: &Body, cell: f64, mut pr: Projection) -> Projection {
+        let pts = &body.points;
+        let r = COARSEN as i64;
+        pr.index_of.clear();
+        pr.corner.clear();
+        pr.weight.clear();
+        pr.volume.clear();
+        pr.node.clear();
+        pr.grad.clear();
+        for (q, st) in self.stencils.iter().enumerate() {
+            // Coarse cell (i, j) of size COARSEN·h holding the point; its corner (i + a,
+            // j + b) is the fine node COARSEN·(i + a).
+            let gx = pts.position[q].x / (r as f64 * cell);
+            let gy = pts.position[q].y / (r as f64 * cell);
+            let (i, j) = (gx.floor() as i64, gy.floor() as i64);
+            let (fx, fy) = (gx - i as f64, gy - j as f64);
+            let w = [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy];
+            let mut idx = [0u32; 4];
+            for (c, id) in idx.iter_mut().enumerate() {
+                let (a, b) = ((c % 2) as i64, (c / 2) as i64);
+                let n = [i + a, j + b];
+                let next = pr.volume.len() as u32;
+                *id = *pr.index_of.entry(n).or_insert(next);
+                if *id == next {
+                    pr.volume.push(0.0);
+                    pr.node.push(n);
+                    pr.grad.push([Vec2::zeros(); BETA * BETA]);
+                }
+                let ii = *id as usize;
+                let wv = w[c] * pts.volume[q];
+                pr.volume[ii] += wv;
+                // β block of corner n: fine nodes from COARSEN·n − (COARSEN + 1).
+                let o = [r * n[0] - (r + 1), r * n[1] - (r + 1)];
+                for k in 0..16 {
+                    let nd = st.node(k);
+                    let (x, y) = ((nd[0] - o[0]) as usize, (nd[1] - o[1]) as usize);
+                    pr.grad[ii][x + BETA * y] += wv * st.g[k];
+                }
+            }
+            pr.corner.push(idx);
+            pr.weight.push(w);
+        }
+        for (g, v) in pr.grad.iter_mut().zip(&pr.volume) {
+            if *v > 0.0 {
+                for x in g.iter_mut() {
+                    *x /= *v;
+                }
+            }
+        }
+        pr
     }
 
     /// Nodal displacement increment Δu = h(θ v + (1 − θ) vⁿ) (m).
@@ -267,12 +433,15 @@ impl BodySolver {
         v: &[Vec2],
         p: &StepParams,
     ) -> Vec<f64> {
-        let du = self.increment(v, p);
-        let pts = &body.points;
-        let np = pts.len();
+        let np = body.points.len();
         self.trial.resize(np, MaterialState::default());
         self.tangents.resize(np, Mat3::zeros());
         self.grad_du.resize(np, Mat2::zeros());
+        if self.fbar.is_some() {
+            return self.residual_fbar(body, material, v, p);
+        }
+        let du = self.increment(v, p);
+        let pts = &body.points;
         let n = self.nodes.len();
         let mut f = vec![Vec2::zeros(); n];
         for q in 0..np {
@@ -313,6 +482,12 @@ impl BodySolver {
                 }
             }
         }
+        self.momentum_residual(v, &f, p)
+    }
+
+    /// R(v) = M(v − vⁿ) − h[θ f + (1 − θ) fⁿ + f_ext], interleaved x, y.
+    fn momentum_residual(&self, v: &[Vec2], f: &[Vec2], p: &StepParams) -> Vec<f64> {
+        let n = self.nodes.len();
         let mut r = vec![0.0; 2 * n];
         for i in 0..n {
             let ri = self.mass[i] * (v[i] - self.v_n[i])
@@ -321,6 +496,115 @@ impl BodySolver {
             r[2 * i + 1] = ri.y;
         }
         r
+    }
+
+    /// [`residual`](Self::residual) with the projected volumetric strain.
+    ///
+    /// Small kinematics (B-bar): Δε̄ = sym ∇Δu + ½(θ̄ − θ) I₂, θ = tr ∇Δu (in-plane, plane
+    /// strain), θ̄ its nodal projection; linear in Δu, so an elastic step stays one exact
+    /// solve. Finite kinematics (F-bar): F̄ = (J̄/J)^{1/2} F, J = det F, J̄ the projection
+    /// of J; F̄ has the rotation of F, and ln V̄ = ln V + ½ ln(J̄/J) I₂.
+    /// Internal force −Σ V B̄ᵀσ, B̄ = B + ½ m (b̄ − b)ᵀ, m = (1, 1, 0), b the divergence row:
+    /// by the symmetry of the projection this is −Σ_q V_q [B_qᵀσ_q + (ŝ_q − s_q) b_q]
+    /// with s = ½(σxx + σyy) and ŝ its projection.
+    fn residual_fbar(
+        &mut self,
+        body: &Body,
+        material: &Material,
+        v: &[Vec2],
+        p: &StepParams,
+    ) -> Vec<f64> {
+        let du = self.increment(v, p);
+        let pts = &body.points;
+        let np = pts.len();
+        let mut pr = self.fbar.take().expect("projection");
+        let mut a = Vec::with_capacity(np);
+        let mut j = Vec::with_capacity(np);
+        for q in 0..np {
+            let st = &self.stencils[q];
+            let mut gd = Mat2::zeros();
+            for k in 0..16 {
+                let s = self.slots[q][k];
+                if s != NO_SLOT {
+                    gd += du[s as usize] * st.g[k].transpose();
+                }
+            }
+            self.grad_du[q] = gd;
+            let jq = (Mat2::identity() + gd).determinant();
+            j.push(jq);
+            a.push(match p.kinematics {
+                Kinematics::Small => gd.trace(),
+                Kinematics::Finite => jq,
+            });
+        }
+        let (mut acc, mut mean, mut jbar) = (
+            std::mem::take(&mut pr.acc_a),
+            std::mem::take(&mut pr.mean),
+            std::mem::take(&mut pr.jbar),
+        );
+        pr.smooth(&a, &pts.volume, &mut acc, &mut mean);
+        match p.kinematics {
+            Kinematics::Small => pr.smooth(&j, &pts.volume, &mut acc, &mut jbar),
+            Kinematics::Finite => jbar.clone_from(&mean),
+        }
+        let n = self.nodes.len();
+        let mut f = vec![Vec2::zeros(); n];
+        let mut sm = Vec::with_capacity(np);
+        for q in 0..np {
+            let st = &self.stencils[q];
+            let gd = self.grad_du[q];
+            let old = pts.state[q];
+            let (start, mut de, shift) = match p.kinematics {
+                Kinematics::Small => (old, Sym::sym_of(&gd), 0.5 * (mean[q] - a[q])),
+                Kinematics::Finite => {
+                    let fm = Mat2::identity() + gd;
+                    let r = polar_rotation(&fm);
+                    let rotated = MaterialState {
+                        stress: old.stress.rotated(&r),
+                        plastic_strain: old.plastic_strain.rotated(&r),
+                        eq_plastic_strain: old.eq_plastic_strain,
+                    };
+                    // A J or J̄ ≤ 0 gives NaN, which the step's guards catch (retry).
+                    (rotated, hencky_increment(&fm), 0.5 * (mean[q] / j[q]).ln())
+                }
+            };
+            de.xx += shift;
+            de.yy += shift;
+            let mut new = MaterialState::default();
+            self.tangents[q] = material.update(&start, &de, &mut new);
+            self.trial[q] = new;
+            let sig = new.stress;
+            let s_own = 0.5 * (sig.xx + sig.yy);
+            sm.push(s_own);
+            let vol = pts.volume[q];
+            for k in 0..16 {
+                let s = self.slots[q][k];
+                if s != NO_SLOT {
+                    let g = st.g[k];
+                    f[s as usize] -= vol
+                        * (Vec2::new(sig.xx * g.x + sig.xy * g.y, sig.xy * g.x + sig.yy * g.y)
+                            - s_own * g);
+                }
+            }
+        }
+        let mut proj = std::mem::take(&mut pr.acc_b);
+        pr.smooth(&sm, &pts.volume, &mut acc, &mut proj);
+        for q in 0..np {
+            let st = &self.stencils[q];
+            let c = pts.volume[q] * proj[q];
+            for k in 0..16 {
+                let s = self.slots[q][k];
+                if s != NO_SLOT {
+                    f[s as usize] -= c * st.g[k];
+                }
+            }
+        }
+        pr.acc_a = acc;
+        pr.acc_b = proj;
+        pr.mean = mean;
+        pr.jbar = jbar;
+        self.fbar = Some(pr);
+        self.momentum_residual(v, &f, p)
     }
 
     /// A scale for the residual: the size of the momentum and impulses in play (N·s/m).
@@ -334,21 +618,23 @@ impl BodySolver {
         s.sqrt()
     }
 
-    fn build_pattern(&mut self) {
+    fn build_pattern(&mut self, reach: i64) {
         let n = self.nodes.len();
+        let w = (2 * reach + 1) as usize;
         self.rank.clear();
-        self.rank.resize(n, [-1; 49]);
+        self.rank.resize(n * w * w, -1);
         self.colptr.clear();
         self.rowidx.clear();
         self.colptr.push(0);
-        let mut nb = Vec::with_capacity(49);
+        let mut nb = Vec::with_capacity(w * w);
         for j in 0..n {
             nb.clear();
             let nj = self.nodes[j];
-            for dy in -3..=3i64 {
-                for dx in -3..=3i64 {
+            for dy in -reach..=reach {
+                for dx in -reach..=reach {
                     if let Some(s) = self.slot([nj[0] + dx, nj[1] + dy]) {
-                        self.rank[j][((dy + 3) * 7 + dx + 3) as usize] = nb.len() as i16;
+                        self.rank[j * w * w + ((dy + reach) * w as i64 + dx + reach) as usize] =
+                            nb.len() as i16;
                         nb.push(s);
                     }
                 }
@@ -379,6 +665,7 @@ impl BodySolver {
         ));
         self.symbolic = None;
         self.pattern_nodes = self.nodes.clone();
+        self.pattern_reach = reach;
     }
 
     /// Assembles M̂ = M + θ²h²K_T from the tangents of the last [`residual`] call and
@@ -392,17 +679,26 @@ impl BodySolver {
     /// only so that benches can time assembly and factorisation apart.
     #[doc(hidden)]
     pub fn assemble_iteration_matrix(&mut self, body: &Body, p: &StepParams) {
-        if self.symbolic_mat.is_none() || self.pattern_nodes != self.nodes {
-            self.build_pattern();
+        let reach = if self.fbar.is_some() { FBAR_REACH } else { 3 };
+        if self.symbolic_mat.is_none()
+            || self.pattern_nodes != self.nodes
+            || self.pattern_reach != reach
+        {
+            self.build_pattern(reach);
         }
         self.values.clear();
         self.values.resize(self.rowidx.len(), 0.0);
         let c = p.theta * p.theta * p.dt * p.dt;
+        let w = (2 * reach + 1) as usize;
         for (i, m) in self.mass.iter().enumerate() {
-            let center = 24; // offset (0, 0)
-            let r = self.rank[i][center] as usize;
+            let center = (reach as usize) * (w + 1); // offset (0, 0)
+            let r = self.rank[i * w * w + center] as usize;
             self.values[self.colptr[2 * i] + 2 * r] += m;
             self.values[self.colptr[2 * i + 1] + 2 * r + 1] += m;
+        }
+        if self.fbar.is_some() {
+            self.assemble_fbar(body, c);
+            return;
         }
         for q in 0..body.points.len() {
             let st = &self.stencils[q];
@@ -434,7 +730,7 @@ impl BodySolver {
                     }
                     let g = st.g[k];
                     let off = ((k / 4) as i64 - ly + 3) * 7 + ((k % 4) as i64 - lx + 3);
-                    let r = self.rank[sj][off as usize] as usize;
+                    let r = self.rank[sj * 49 + off as usize] as usize;
                     // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I, columns (x, y) of node J.
                     let e = &db[l];
                     let kxx = g.x * e[0] + g.y * e[4];
@@ -447,6 +743,92 @@ impl BodySolver {
                     self.values[c0 + 1] += kyx;
                     self.values[c1] += kxy;
                     self.values[c1 + 1] += kyy;
+                }
+            }
+        }
+    }
+
+    /// Stiffness part c·Σ V B̄ᵀ D B̄ with the projected volumetric row (see
+    /// [`residual_fbar`](Self::residual_fbar)), B̄ over the 6×6 nodes from the point's
+    /// stencil base − 1: b̄_p = Σ_I N̂_I(x_p) β_I. For node J with e = ½(b̄_J − ∇N_J) the
+    /// columns (x, y) of B̄_J are ([gx + ex, ex, gy], [ey, gy + ey, gx]). With the
+    /// material's consistent D this is the exact Jacobian for small kinematics (Δε̄ is
+    /// linear in Δu); for finite kinematics it drops the geometric terms, as the standard
+    /// path does.
+    fn assemble_fbar(&mut self, body: &Body, c: f64) {
+        let pr = self.fbar.as_ref().expect("projection");
+        let reach = FBAR_REACH;
+        let w = (2 * reach + 1) as usize;
+        let r = COARSEN as i64;
+        const NB: usize = BBAR * BBAR;
+        let mut e = [Vec2::zeros(); NB];
+        let mut gown = [Vec2::zeros(); NB];
+        let mut sl = [NO_SLOT; NB];
+        let mut bb = [[[0.0f64; 3]; 2]; NB];
+        let mut db = [[[0.0f64; 3]; 2]; NB];
+        let mut used = Vec::with_capacity(NB);
+        for q in 0..body.points.len() {
+            let st = &self.stencils[q];
+            let d = self.tangents[q] * (c * body.points.volume[q]);
+            // Block origin: COARSEN·i − (COARSEN + 1) for the point's coarse cell i.
+            let n0 = pr.node[pr.corner[q][0] as usize];
+            let o = [r * n0[0] - (r + 1), r * n0[1] - (r + 1)];
+            e.iter_mut().for_each(|x| *x = Vec2::zeros());
+            gown.iter_mut().for_each(|x| *x = Vec2::zeros());
+            for cn in 0..4 {
+                let (a, b) = (COARSEN * (cn % 2), COARSEN * (cn / 2));
+                let wt = pr.weight[q][cn];
+                let beta = &pr.grad[pr.corner[q][cn] as usize];
+                for y in 0..BETA {
+                    for x in 0..BETA {
+                        e[(x + a) + BBAR * (y + b)] += wt * beta[x + BETA * y];
+                    }
+                }
+            }
+            for k in 0..16 {
+                let nd = st.node(k);
+                let idx = (nd[0] - o[0]) as usize + BBAR * (nd[1] - o[1]) as usize;
+                gown[idx] = st.g[k];
+                e[idx] -= st.g[k];
+            }
+            used.clear();
+            for l in 0..NB {
+                let g = gown[l];
+                let h = 0.5 * e[l];
+                if g == Vec2::zeros() && h == Vec2::zeros() {
+                    continue;
+                }
+                let Some(s) =
+                    self.slot([o[0] + (l % BBAR) as i64, o[1] + (l / BBAR) as i64])
+                else {
+                    continue;
+                };
+                sl[l] = s as u32;
+                used.push(l);
+                bb[l] = [[g.x + h.x, h.x, g.y], [h.y, g.y + h.y, g.x]];
+                for col in 0..2 {
+                    for rr in 0..3 {
+                        db[l][col][rr] = d[(rr, 0)] * bb[l][col][0]
+                            + d[(rr, 1)] * bb[l][col][1]
+                            + d[(rr, 2)] * bb[l][col][2];
+                    }
+                }
+            }
+            let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+            for &l in &used {
+                let sj = sl[l] as usize;
+                let (lx, ly) = ((l % BBAR) as i64, (l / BBAR) as i64);
+                for &k in &used {
+                    let off = ((k / BBAR) as i64 - ly + reach) * w as i64
+                        + ((k % BBAR) as i64 - lx + reach);
+                    let rk = self.rank[sj * w * w + off as usize] as usize;
+                    // K_IJ = B̄_Iᵀ (D B̄_J).
+                    let c0 = self.colptr[2 * sj] + 2 * rk;
+                    let c1 = self.colptr[2 * sj + 1] + 2 * rk;
+                    self.values[c0] += dot(&bb[k][0], &db[l][0]);
+                    self.values[c0 + 1] += dot(&bb[k][1], &db[l][0]);
+                    self.values[c1] += dot(&bb[k][0], &db[l][1]);
+                    self.values[c1 + 1] += dot(&bb[k][1], &db[l][1]);
                 }
             }
         }
@@ -561,7 +943,13 @@ impl BodySolver {
             pts.velocity[q] = p.flip * (pts.velocity[q] + dvp) + (1.0 - p.flip) * vp;
             pts.position[q] += dx;
             pts.displacement[q] += dx;
-            pts.volume[q] *= (Mat2::identity() + self.grad_du[q]).determinant();
+            // F-bar: the projected J̄ (the volume change the stress saw), which keeps the
+            // body's total volume Σ V J exactly and each point's volume in step with its
+            // pressure.
+            pts.volume[q] *= match &self.fbar {
+                None => (Mat2::identity() + self.grad_du[q]).determinant(),
+                Some(pr) => pr.jbar[q],
+            };
             pts.state[q] = self.trial[q];
         }
         // Boundary markers move with the grid displacement interpolated with the weights

@@ -156,11 +156,14 @@ impl Scene {
         } else {
             Vec2::zeros()
         };
+        let materials = &self.materials;
         timed!(self, Stage::ParticleToGrid, {
             self.solvers
                 .par_iter_mut()
                 .zip(self.bodies.par_iter())
-                .for_each(|(s, b)| s.particle_to_grid(b, cell, gravity));
+                .for_each(|(s, b)| {
+                    s.particle_to_grid_with(b, cell, gravity, materials[b.material].volumetric())
+                });
         });
         for (bi, s) in self.solvers.iter().enumerate() {
             if let Some(i) =

@@ -1,7 +1,7 @@
 //! Linear isotropic elasticity in plane strain.
 
 use crate::error::{check_range, Result};
-use crate::material::MaterialState;
+use crate::material::{MaterialState, Volumetric};
 use crate::math::{Mat3, Sym};
 
 /// Linear isotropic elastic material.
@@ -13,6 +13,11 @@ pub struct LinearElastic {
     pub poisson: f64,
     /// Mass density ρ (kg/m³).
     pub density: f64,
+    /// Volumetric strain of the points: their own, or averaged per cell (anti-locking).
+    /// Part of the elastic law because the volumetric response is what locks; absent in
+    /// checkpoints written before the option (standard).
+    #[serde(default)]
+    pub volumetric: Volumetric,
 }
 
 impl LinearElastic {
@@ -31,7 +36,14 @@ impl LinearElastic {
             young,
             poisson,
             density,
+            volumetric: Volumetric::Standard,
         })
+    }
+
+    /// The same law with the volumetric strain taken as `volumetric` says.
+    pub fn with_volumetric(mut self, volumetric: Volumetric) -> Self {
+        self.volumetric = volumetric;
+        self
     }
 
     /// Lamé's first parameter λ (Pa).

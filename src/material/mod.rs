@@ -11,6 +11,28 @@ mod von_mises;
 pub use elastic::LinearElastic;
 pub use von_mises::VonMises;
 
+/// How the volumetric part of a point's strain increment is taken (anti-locking).
+///
+/// With 2×2 points per cell each point is a volumetric constraint: four per cell against
+/// two velocity unknowns per node (one node per cell), so a nearly incompressible body
+/// locks and its pressure oscillates from point to point. `FBar` replaces each
+/// point's volume change by the volume-weighted mean over the points of its grid cell
+/// (Coombs, Charlton, Cortis & Augarde 2018, CMAME 333, the cell-averaged F-bar): one
+/// constraint per cell. With small kinematics this is the linear B-bar form
+/// Δε̄ = Δε + ½(θ̄ − θ) I (θ = tr Δε, in-plane), with finite kinematics the F-bar form
+/// ΔF̄ = (J̄/J)^{1/2} ΔF (plane strain: the out-of-plane stretch is 1, hence the square
+/// root). All points of a cell share their 4×4 B-spline stencil, so the averaged strain
+/// couples no new nodes: the matrix pattern, and the linear single-solve step of an
+/// elastic body, are unchanged.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Volumetric {
+    /// Each point's own volume change (the paper's formulation).
+    #[default]
+    Standard,
+    /// Volume change averaged over the points of each grid cell (F-bar / B-bar).
+    FBar,
+}
+
 use crate::math::{Mat3, Sym};
 
 /// State carried by each material point.
@@ -70,6 +92,11 @@ impl Material {
             Material::LinearElastic(e) => e.update(old, de, new),
             Material::VonMises(v) => v.update(old, de, new),
         }
+    }
+
+    /// How the volumetric strain is taken (see [`Volumetric`]).
+    pub fn volumetric(&self) -> Volumetric {
+        self.elastic().volumetric
     }
 
     /// Short name for run summaries.
