@@ -159,40 +159,40 @@ pub struct BodySolver {
     /// Half-bandwidth of the pattern in dof (max row − column).
     bandwidth: usize,
     banded: Option<BandedCholesky>,
-    /// Nodal projection of the anti-locking option (`None`: standard volumetric strain).
+    /// Projection of the anti-locking option (`None`: standard volumetric strain).
     fbar: Option<Projection>,
     /// Node reach of the matrix pattern (3: a point couples its 4×4 stencil;
     /// [`FBAR_REACH`] with the projection, whose B̄ spans BBAR × BBAR nodes).
     pattern_reach: i64,
 }
 
-/// The points' volume change projected onto the grid nodes with the bilinear hat
-/// functions N̂ of the cells (see [`Volumetric::FBar`]): for a point field a_q,
-/// â_I = Σ_q N̂_I(x_q) V_q a_q / W_I, W_I = Σ_q N̂_I(x_q) V_q, and back at a point
-/// ā_p = Σ_I N̂_I(x_p) â_I (Coombs et al. 2018, the nodal-averaged J̄). The projected
-/// field is continuous, so the pressure has no cell-to-cell jump; Σ_p V_p ā_p = Σ_q V_q a_q
-/// (partition of unity of N̂), so the body's volume change is kept exactly.
+/// The points' volume change projected onto piecewise functions N̂ (see
+/// [`Volumetric::FBar`]): for a point field a_q, â_I = Σ_q N̂_I(x_q) V_q a_q / W_I with
+/// W_I = Σ_q N̂_I(x_q) V_q, and back at a point ā_p = Σ_I N̂_I(x_p) â_I (a lumped L2
+/// projection). Σ_p V_p ā_p = Σ_q V_q a_q (partition of unity of N̂), so the body's
+/// volume change is kept exactly. The functions are the cell indicators (the
+/// cell-averaged J̄ of Coombs et al. 2018, [`PER_POINT`] = 1); the code is written for
+/// any local basis with [`PER_POINT`] functions per point, β blocks of side [`BETA`] and
+/// B̄ blocks of side [`BBAR`].
 #[derive(Default)]
 struct Projection {
-    /// Coarse node → projection node index.
+    /// Function key (the cell's integer coordinates) → function index.
     index_of: std::collections::HashMap<[i64; 2], u32>,
-    /// Per point: the projection nodes of its coarse cell's corners (i, j), (i+1, j),
-    /// (i, j+1), (i+1, j+1), i = ⌊x/(COARSEN·h)⌋, and their weights N̂.
-    corner: Vec<[u32; 4]>,
-    weight: Vec<[f64; 4]>,
+    /// Per point: its functions and their weights N̂ (for cells: its own cell, weight 1).
+    corner: Vec<[u32; PER_POINT]>,
+    weight: Vec<[f64; PER_POINT]>,
     /// W_I (m²/m).
     volume: Vec<f64>,
-    /// Coarse integer coordinates of each projection node.
+    /// Integer coordinates of each function's cell.
     node: Vec<[i64; 2]>,
-    /// β_I = Σ_q N̂_I(x_q) V_q ∇N(x_q) / W_I on the BETA × BETA fine nodes from
-    /// COARSEN·I − (COARSEN + 1) (1/m): the projected divergence row,
-    /// θ̂_I = Σ_J β_IJ · Δu_J.
+    /// β_I = Σ_q N̂_I(x_q) V_q ∇N(x_q) / W_I on the BETA × BETA B-spline nodes of the
+    /// cell's stencil (1/m): the projected divergence row, θ̂_I = Σ_J β_IJ · Δu_J.
     grad: Vec<[Vec2; BETA * BETA]>,
     /// Per point: projected volume ratio J̄ at the last residual evaluation (-).
     jbar: Vec<f64>,
     /// Per point: projected θ (small kinematics) or J (finite) at the last evaluation.
     mean: Vec<f64>,
-    /// Scratch per projection node.
+    /// Scratch per function.
     acc_a: Vec<f64>,
     acc_b: Vec<f64>,
 }
@@ -203,7 +203,7 @@ impl Projection {
         acc.clear();
         acc.resize(self.volume.len(), 0.0);
         for q in 0..a.len() {
-            for c in 0..4 {
+            for c in 0..PER_POINT {
                 acc[self.corner[q][c] as usize] += self.weight[q][c] * vol[q] * a[q];
             }
         }
@@ -214,22 +214,29 @@ impl Projection {
             }
         }
         out.clear();
-        out.extend((0..a.len()).map(|q| (0..4).map(|c| self.weight[q][c] * acc[self.corner[q][c] as usize]).sum::<f64>()));
+        out.extend((0..a.len()).map(|q| {
+            (0..PER_POINT)
+                .map(|c| self.weight[q][c] * acc[self.corner[q][c] as usize])
+                .sum::<f64>()
+        }));
     }
 }
 
-/// Spacing of the projection nodes in cells. 2: the pressure is bilinear on a grid twice
-/// as coarse as the velocity's, the analogue of the Taylor–Hood pair (Q2 velocity, Q1
-/// pressure on the same macro-elements) which satisfies the inf-sup condition. On the
-/// velocity grid itself (1) the projected pressure had a node-to-node oscillation at
-/// ν = 0.49 (the squeezed-disc checkerboard ratio 1.0, no better than without the
-/// option), as equal-order pairs do.
-const COARSEN: usize = 2;
-/// Side of a projection node's β block: the B-spline nodes its points touch.
-const BETA: usize = 2 * COARSEN + 3;
-/// Side of a point's B̄ block: the union of its coarse cell's four β blocks.
-const BBAR: usize = 3 * COARSEN + 3;
-/// Node reach of the matrix pattern with the projection (largest offset in a B̄ block).
+/// Projection basis: the indicator of each grid cell (the cell-averaged J̄ of Coombs et
+/// al. 2018). A point touches one function, its own cell's. Smoother bases were tried on
+/// the squeezed disc of `tests/stability.rs` case 1 (ν = 0.49, 12 cells across): bilinear
+/// hats on the grid nodes (pressure checkerboard ratio 1.01), on a grid twice as coarse
+/// (0.75, and boundary markers sinking 0.45 cell between contacts), quadratic B-splines
+/// on the cells (1.15); the cell average gave 0.67 (standard strain: 1.08), keeps the
+/// matrix pattern of the standard strain and needs no wider stencil.
+const PER_POINT: usize = 1;
+/// Side of a projection function's β block: the B-spline nodes its points touch (all
+/// points of a cell share their 4×4 stencil, from the cell's node − 1).
+const BETA: usize = 4;
+/// Side of a point's B̄ block: its cell's β block, i.e. its own stencil.
+const BBAR: usize = 4;
+/// Node reach of the matrix pattern with the projection (largest offset in a B̄ block):
+/// that of the standard pattern.
 const FBAR_REACH: i64 = BBAR as i64 - 1;
 
 /// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
@@ -338,7 +345,7 @@ impl BodySolver {
         let reuse = self.fbar.take().unwrap_or_default();
         self.fbar = match volumetric {
             Volumetric::Standard => None,
-            Volumetric::FBar => Some(self.projection(body, cell, reuse)),
+            Volumetric::FBar => Some(self.projection(body, reuse)),
         };
         if let Some(pr) = &self.fbar {
             // f = −Σ V B̄ᵀσ: the point's own in-plane mean stress s = ½(σxx + σyy) acting
@@ -364,9 +371,8 @@ impl BodySolver {
     }
 
     /// The projection nodes and weights of the body's points (see [`Projection`]).
-    fn projection(&self, body: &Body, cell: f64, mut pr: Projection) -> Projection {
+    fn projection(&self, body: &Body, mut pr: Projection) -> Projection {
         let pts = &body.points;
-        let r = COARSEN as i64;
         pr.index_of.clear();
         pr.corner.clear();
         pr.weight.clear();
@@ -374,35 +380,22 @@ impl BodySolver {
         pr.node.clear();
         pr.grad.clear();
         for (q, st) in self.stencils.iter().enumerate() {
-            // Coarse cell (i, j) of size COARSEN·h holding the point; its corner (i + a,
-            // j + b) is the fine node COARSEN·(i + a).
-            let gx = pts.position[q].x / (r as f64 * cell);
-            let gy = pts.position[q].y / (r as f64 * cell);
-            let (i, j) = (gx.floor() as i64, gy.floor() as i64);
-            let (fx, fy) = (gx - i as f64, gy - j as f64);
-            let w = [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy];
-            let mut idx = [0u32; 4];
-            for (c, id) in idx.iter_mut().enumerate() {
-                let (a, b) = ((c % 2) as i64, (c / 2) as i64);
-                let n = [i + a, j + b];
-                let next = pr.volume.len() as u32;
-                *id = *pr.index_of.entry(n).or_insert(next);
-                if *id == next {
-                    pr.volume.push(0.0);
-                    pr.node.push(n);
-                    pr.grad.push([Vec2::zeros(); BETA * BETA]);
-                }
-                let ii = *id as usize;
-                let wv = w[c] * pts.volume[q];
-                pr.volume[ii] += wv;
-                // β block of corner n: fine nodes from COARSEN·n − (COARSEN + 1).
-                let o = [r * n[0] - (r + 1), r * n[1] - (r + 1)];
-                for k in 0..16 {
-                    let nd = st.node(k);
-                    let (x, y) = ((nd[0] - o[0]) as usize, (nd[1] - o[1]) as usize);
-                    pr.grad[ii][x + BETA * y] += wv * st.g[k];
-                }
+            // The cell (i, j) = stencil base + 1 holding the point.
+            let n = [st.base[0] + 1, st.base[1] + 1];
+            let next = pr.volume.len() as u32;
+            let id = *pr.index_of.entry(n).or_insert(next);
+            if id == next {
+                pr.volume.push(0.0);
+                pr.node.push(n);
+                pr.grad.push([Vec2::zeros(); BETA * BETA]);
             }
+            let ii = id as usize;
+            let wv = pts.volume[q];
+            pr.volume[ii] += wv;
+            for k in 0..16 {
+                pr.grad[ii][k] += wv * st.g[k];
+            }
+            let (idx, w) = ([id], [1.0]);
             pr.corner.push(idx);
             pr.weight.push(w);
         }
@@ -501,7 +494,7 @@ impl BodySolver {
     /// [`residual`](Self::residual) with the projected volumetric strain.
     ///
     /// Small kinematics (B-bar): Δε̄ = sym ∇Δu + ½(θ̄ − θ) I₂, θ = tr ∇Δu (in-plane, plane
-    /// strain), θ̄ its nodal projection; linear in Δu, so an elastic step stays one exact
+    /// strain), θ̄ its projection; linear in Δu, so an elastic step stays one exact
     /// solve. Finite kinematics (F-bar): F̄ = (J̄/J)^{1/2} F, J = det F, J̄ the projection
     /// of J; F̄ has the rotation of F, and ln V̄ = ln V + ½ ln(J̄/J) I₂.
     /// Internal force −Σ V B̄ᵀσ, B̄ = B + ½ m (b̄ − b)ᵀ, m = (1, 1, 0), b the divergence row:
@@ -749,8 +742,8 @@ impl BodySolver {
     }
 
     /// Stiffness part c·Σ V B̄ᵀ D B̄ with the projected volumetric row (see
-    /// [`residual_fbar`](Self::residual_fbar)), B̄ over the 6×6 nodes from the point's
-    /// stencil base − 1: b̄_p = Σ_I N̂_I(x_p) β_I. For node J with e = ½(b̄_J − ∇N_J) the
+    /// [`residual_fbar`](Self::residual_fbar)), B̄ over the BBAR × BBAR nodes of the
+    /// point's block (for cells: its own stencil), b̄_p = Σ_I N̂_I(x_p) β_I. For node J with e = ½(b̄_J − ∇N_J) the
     /// columns (x, y) of B̄_J are ([gx + ex, ex, gy], [ey, gy + ey, gx]). With the
     /// material's consistent D this is the exact Jacobian for small kinematics (Δε̄ is
     /// linear in Δu); for finite kinematics it drops the geometric terms, as the standard
@@ -759,7 +752,6 @@ impl BodySolver {
         let pr = self.fbar.as_ref().expect("projection");
         let reach = FBAR_REACH;
         let w = (2 * reach + 1) as usize;
-        let r = COARSEN as i64;
         const NB: usize = BBAR * BBAR;
         let mut e = [Vec2::zeros(); NB];
         let mut gown = [Vec2::zeros(); NB];
@@ -770,13 +762,12 @@ impl BodySolver {
         for q in 0..body.points.len() {
             let st = &self.stencils[q];
             let d = self.tangents[q] * (c * body.points.volume[q]);
-            // Block origin: COARSEN·i − (COARSEN + 1) for the point's coarse cell i.
-            let n0 = pr.node[pr.corner[q][0] as usize];
-            let o = [r * n0[0] - (r + 1), r * n0[1] - (r + 1)];
+            // Block origin: the point's stencil base (its cell's node − 1).
+            let o = st.base;
             e.iter_mut().for_each(|x| *x = Vec2::zeros());
             gown.iter_mut().for_each(|x| *x = Vec2::zeros());
-            for cn in 0..4 {
-                let (a, b) = (COARSEN * (cn % 2), COARSEN * (cn / 2));
+            for cn in 0..PER_POINT {
+                let (a, b) = (0, 0);
                 let wt = pr.weight[q][cn];
                 let beta = &pr.grad[pr.corner[q][cn] as usize];
                 for y in 0..BETA {
@@ -798,8 +789,7 @@ impl BodySolver {
                 if g == Vec2::zeros() && h == Vec2::zeros() {
                     continue;
                 }
-                let Some(s) =
-                    self.slot([o[0] + (l % BBAR) as i64, o[1] + (l / BBAR) as i64])
+                let Some(s) = self.slot([o[0] + (l % BBAR) as i64, o[1] + (l / BBAR) as i64])
                 else {
                     continue;
                 };

@@ -9,7 +9,7 @@ use crate::contact::{Contact, ContactReport, ContactSettings};
 use crate::error::{check_range, Error, Result};
 use crate::grid::Grid;
 use crate::implicit::{BodySolver, Kinematics, StepParams};
-use crate::material::Material;
+use crate::material::{Material, Volumetric};
 use crate::math::Vec2;
 use crate::wall::Wall;
 
@@ -235,8 +235,13 @@ pub struct Plan {
     pub body_contact: bool,
     /// Walls exist: wall contacts.
     pub walls: bool,
-    /// Nonlinear step (plasticity or finite kinematics): Newton iterations.
+    /// Nonlinear step (plasticity or finite kinematics): Newton iterations. The
+    /// anti-locking option alone does not make a step nonlinear: with small kinematics
+    /// its B-bar strain is linear in the displacement, so one solve stays exact.
     pub newton: bool,
+    /// Some body's material averages its volume change per cell (F-bar / B-bar).
+    #[serde(default)]
+    pub anti_locking: bool,
 }
 
 impl Plan {
@@ -275,6 +280,18 @@ impl Plan {
                     "yes".into()
                 } else {
                     "no: scalar frictionless contact".into()
+                },
+            ),
+            (
+                "anti-locking (cell-averaged volume change)".into(),
+                if self.anti_locking {
+                    if self.newton {
+                        "yes: F-bar".into()
+                    } else {
+                        "yes: B-bar, still linear".into()
+                    }
+                } else {
+                    "no".into()
                 },
             ),
             ("gravity".into(), yn(self.gravity)),
@@ -454,6 +471,10 @@ impl Scene {
             body_contact,
             walls,
             newton: plasticity || self.settings.kinematics == Kinematics::Finite,
+            anti_locking: self
+                .bodies
+                .iter()
+                .any(|b| self.materials[b.material].volumetric() == Volumetric::FBar),
         }
     }
 

@@ -7,7 +7,7 @@
 
 use mpmcd::body::Body;
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
-use mpmcd::material::{LinearElastic, Material, VonMises, Volumetric};
+use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
 use mpmcd::math::{Mat2, Sym, Vec2};
 
 const YOUNG: f64 = 10e6;
@@ -155,5 +155,250 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
         assert!(err < 1e-6, "{name}: tangent error {err:e}");
         // B̄ᵀ D B̄ with a symmetric D is symmetric to round-off.
         assert!(asym < 1e-12 * kmax, "{name}: asymmetry {asym:e}");
+    }
+}
+
+/// Stress of the isotropic plane-strain law for a strain `e` (tensor, zz = 0).
+fn stress_of(el: &LinearElastic, e: &Mat2) -> Sym {
+    el.stress_increment(&Sym::new(
+        e[(0, 0)],
+        e[(1, 1)],
+        0.5 * (e[(0, 1)] + e[(1, 0)]),
+        0.0,
+    ))
+}
+
+fn sym_max(a: &Sym) -> f64 {
+    [a.xx, a.yy, a.xy, a.zz]
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+fn solver_for(body: &Body, cell: f64, vol: Volumetric) -> BodySolver {
+    let mut s = BodySolver::default();
+    s.particle_to_grid_with(body, cell, Vec2::zeros(), vol);
+    s
+}
+
+/// Rigid motion is stress-free with the option on: a translation with either kinematics
+/// (∇Δu = 0 by the partition of unity), and a finite rotation (0.4 rad) with finite
+/// kinematics (F = R, J = J̄ = 1, so F̄ = R); the point volumes are unchanged.
+#[test]
+fn rigid_motion_is_stress_free_with_fbar() {
+    let cell = 2e-3;
+    let center = Vec2::new(0.0213, 0.0187);
+    let body0 = Body::disc(0, 0, DENSITY, center, 0.01, cell, 2, Vec2::zeros()).unwrap();
+    let mat = Material::LinearElastic(law(0.499));
+    let (s_, c_) = 0.4f64.sin_cos();
+    let rot = Mat2::new(c_, -s_, s_, c_);
+    let cases: [(&str, Kinematics, Mat2); 3] = [
+        ("translation, small", Kinematics::Small, Mat2::zeros()),
+        ("translation, finite", Kinematics::Finite, Mat2::zeros()),
+        (
+            "rotation 0.4 rad, finite",
+            Kinematics::Finite,
+            rot - Mat2::identity(),
+        ),
+    ];
+    for (name, kinematics, l) in cases {
+        let mut body = body0.clone();
+        let p = StepParams {
+            dt: 1e-4,
+            theta: 1.0,
+            flip: 1.0,
+            kinematics,
+            gravity: Vec2::zeros(),
+        };
+        let mut s = solver_for(&body, cell, Volumetric::FBar);
+        let t = Vec2::new(1.3e-3, -0.7e-3);
+        let du: Vec<Vec2> = s
+            .nodes
+            .iter()
+            .map(|n| t + l * (node_x(*n, cell) - center))
+            .collect();
+        let v = velocity_for_increment(&s, &du, &p);
+        s.residual(&body, &mat, &v, &p);
+        let vol0 = body.points.volume.clone();
+        s.grid_to_particle(&mut body, &v, &p, cell);
+        // The scale of a stress: E times the rotation's "strain" |R − I| ≈ 0.4 (what a
+        // small-strain or a broken F̄ would produce), or E·|t|/cell for a translation.
+        // Round-off: ∇Δu sums 16 terms ~ |Δu|/cell, error ~1e-15 of that; 1e-9 E is far
+        // below any real defect.
+        let worst = body
+            .points
+            .state
+            .iter()
+            .map(|st| sym_max(&st.stress))
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-9 * YOUNG, "{name}: stress {worst:e} Pa");
+        let dv = body
+            .points
+            .volume
+            .iter()
+            .zip(&vol0)
+            .map(|(a, b)| (a - b).abs() / b)
+            .fold(0.0f64, f64::max);
+        // det R = 1 to round-off (cos² + sin²), and the projection of 1 is 1.
+        assert!(dv < 1e-12, "{name}: volume change {dv:e}");
+    }
+}
+
+/// Patch test: a uniform strain (any linear Δu field) gives the same stress with the
+/// option as without, at every point (the projection of a uniform θ or J is itself), and
+/// the same volume update det(I + L). Both kinematics; L mixes volumetric, deviatoric and
+/// rotational parts. This is the consistency condition of B-bar / F-bar: a method that
+/// changes the uniform state would not converge.
+#[test]
+fn uniform_strain_gives_the_standard_stress_with_fbar() {
+    let cell = 2e-3;
+    let center = Vec2::new(0.0213, 0.0187);
+    let body = Body::disc(0, 0, DENSITY, center, 0.01, cell, 2, Vec2::zeros()).unwrap();
+    let el = law(0.49);
+    let standard = Material::LinearElastic(el.clone().with_volumetric(Volumetric::Standard));
+    let fbar = Material::LinearElastic(el.clone());
+    let l = Mat2::new(-2e-3, 4e-4, -1e-4, 1.5e-3);
+    for kinematics in [Kinematics::Small, Kinematics::Finite] {
+        let p = StepParams {
+            dt: 1e-4,
+            theta: 0.5,
+            flip: 1.0,
+            kinematics,
+            gravity: Vec2::zeros(),
+        };
+        let mut out = Vec::new();
+        for (mat, vol) in [(&standard, Volumetric::Standard), (&fbar, Volumetric::FBar)] {
+            let mut b = body.clone();
+            let mut s = solver_for(&b, cell, vol);
+            let du: Vec<Vec2> = s
+                .nodes
+                .iter()
+                .map(|n| l * (node_x(*n, cell) - center))
+                .collect();
+            let v = velocity_for_increment(&s, &du, &p);
+            s.residual(&b, mat, &v, &p);
+            s.grid_to_particle(&mut b, &v, &p, cell);
+            out.push(b);
+        }
+        let exact = stress_of(&el, &(0.5 * (l + l.transpose())));
+        let scale = sym_max(&exact);
+        let det = (Mat2::identity() + l).determinant();
+        for q in 0..body.points.len() {
+            let (a, b) = (&out[0].points, &out[1].points);
+            let d = a.state[q].stress.sub(&b.state[q].stress);
+            // Both evaluate the same uniform ∇Δu to round-off (~1e-14 relative, see
+            // engine_core's patch test); the projection adds one weighted mean of equal
+            // values. 1e-9 is far below the O(1) error of a wrong projection.
+            assert!(
+                sym_max(&d) < 1e-9 * scale,
+                "{kinematics:?}: point {q}: F-bar stress differs from standard by {:e} Pa",
+                sym_max(&d)
+            );
+            let ev = (b.volume[q] - det * body.points.volume[q]).abs() / body.points.volume[q];
+            assert!(ev < 1e-12, "{kinematics:?}: point {q}: volume error {ev:e}");
+        }
+        if kinematics == Kinematics::Small {
+            // And the stress is the exact one (small strain).
+            for st in &out[1].points.state {
+                assert!(sym_max(&st.stress.sub(&exact)) < 1e-9 * scale);
+            }
+        }
+    }
+}
+
+/// Top wall speed (m/s) reached over a linear ramp of 1 ms.
+struct Ramp(f64);
+impl mpmcd::wall::WallMotion for Ramp {
+    fn velocity(&mut self, q: &mpmcd::wall::WallQuery) -> mpmcd::Result<Vec2> {
+        Ok(Vec2::new(0.0, -self.0 * (q.time / 1e-3).min(1.0)))
+    }
+}
+
+/// The paper's disc (D = 60 mm, 12 cells across) between two frictionless walls, the top
+/// one moving down at 0.5 m/s.
+fn squeeze(material: Material, kinematics: Kinematics) -> (mpmcd::Scene, usize) {
+    let d = 0.06;
+    let cell = d / 12.0;
+    let gap = 0.05 * cell;
+    let mut s = mpmcd::Scene::new(
+        cell,
+        mpmcd::SolverSettings {
+            dt: 1e-4,
+            flip: 0.0,
+            kinematics,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = s.add_material(material);
+    s.add_disc(Vec2::new(0.0, d / 2.0), d / 2.0, m, Vec2::zeros())
+        .unwrap();
+    s.add_wall(Vec2::new(0.0, -gap), Vec2::new(0.0, 1.0), 0.0)
+        .unwrap();
+    let top = s
+        .add_wall(Vec2::new(0.0, d + gap), Vec2::new(0.0, -1.0), 0.0)
+        .unwrap();
+    s.walls[top].motion = Some(Box::new(Ramp(0.5)));
+    (s, top)
+}
+
+/// The plan announces the option; an elastic body with it and small kinematics keeps the
+/// single linear solve per step (B-bar is linear in Δu), and von Mises plasticity with it
+/// converges in a few Newton iterations (the tangent is the exact Jacobian, see above;
+/// quadratic convergence needs 2–4 iterations from the previous step's state, and the
+/// contact active set may add some).
+#[test]
+fn plan_and_newton_iterations_with_fbar() {
+    let (mut s, top) = squeeze(Material::LinearElastic(law(0.499)), Kinematics::Small);
+    let plan = s.plan();
+    assert!(plan.anti_locking && !plan.newton, "{plan:?}");
+    while s.walls[top].travel < 0.05 * 0.06 {
+        let r = s.step().unwrap();
+        assert_eq!(r.newton_iterations, 1, "linear step solved more than once");
+    }
+    for kinematics in [Kinematics::Small, Kinematics::Finite] {
+        let mut means = Vec::new();
+        for vol in [Volumetric::Standard, Volumetric::FBar] {
+            let vm = VonMises::new(law(0.45).with_volumetric(vol), 0.4e6, 1e6).unwrap();
+            let (mut s, top) = squeeze(Material::VonMises(vm), kinematics);
+            assert!(s.plan().newton && s.plan().anti_locking == (vol == Volumetric::FBar));
+            let (mut steps, mut its, mut worst) = (0usize, 0usize, 0usize);
+            while s.walls[top].travel < 0.15 * 0.06 {
+                let r = s.step().unwrap();
+                assert_eq!(
+                    r.retries, 0,
+                    "{kinematics:?} {vol:?}: step {steps} was retried"
+                );
+                steps += 1;
+                its += r.newton_iterations;
+                worst = worst.max(r.newton_iterations);
+            }
+            let plastic = mpmcd::measure::plastic_fraction(&s);
+            let mean = its as f64 / steps as f64;
+            println!(
+                "von Mises {vol:?}, {kinematics:?}: {steps} steps, Newton iterations mean {mean:.2}, max {worst}; plastic fraction {plastic:.2}"
+            );
+            assert!(
+                plastic > 0.2,
+                "{kinematics:?} {vol:?}: the disc should yield: {plastic}"
+            );
+            means.push(mean);
+        }
+        // Small kinematics: both tangents are exact, so F-bar converges like the standard
+        // strain (measured 1.9 vs 1.8 per step); finite kinematics: both drop the
+        // geometric terms and need more (about 7 per step), F-bar no more than standard.
+        // 25 % + 0.5 iteration leaves room for the different contact history.
+        assert!(
+            means[1] <= 1.25 * means[0] + 0.5,
+            "{kinematics:?}: Newton iterations per step {:.2} with F-bar vs {:.2}",
+            means[1],
+            means[0]
+        );
+        if kinematics == Kinematics::Small {
+            assert!(
+                means[1] < 4.0,
+                "consistent tangent: {:.2} iterations per step",
+                means[1]
+            );
+        }
     }
 }

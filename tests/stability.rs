@@ -9,7 +9,7 @@
 
 use mpmcd::body::signed_distance;
 use mpmcd::generate::PackingSpec;
-use mpmcd::material::{LinearElastic, Material, VonMises};
+use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
 use mpmcd::math::Vec2;
 use mpmcd::measure::boundary_gap;
 use mpmcd::scene::StepReport;
@@ -301,13 +301,29 @@ fn checkerboard_ratio(s: &Scene) -> f64 {
 }
 
 /// Squeezes the disc to ε = 0.2 and returns (checkerboard ratio, top wall force in N/m).
-fn incompressible(poisson: f64) -> (f64, f64, u64, usize) {
+/// `checked`: every step goes through `run_checked` (the case's asserts).
+fn incompressible(poisson: f64, volumetric: Volumetric, checked: bool) -> (f64, f64, u64, usize) {
     // 12 cells across (5 mm), h = 100 µs: 0.5 m/s moves the wall 0.01 cell per step.
-    let (mut s, top) = squeezed_disc(elastic(YOUNG, poisson), 12.0, settings(1e-4), 0.5);
-    let what = format!("ν = {poisson}");
-    let (steps, _, _, retries) = run_checked(&mut s, &what, QUASI_STATIC_SLACK, 1e-9, |s| {
-        s.walls[top].travel < 0.2 * DIAMETER
-    });
+    let law = LinearElastic::new(YOUNG, poisson, DENSITY)
+        .unwrap()
+        .with_volumetric(volumetric);
+    let (mut s, top) = squeezed_disc(Material::LinearElastic(law), 12.0, settings(1e-4), 0.5);
+    let what = format!("ν = {poisson} ({volumetric:?})");
+    let (steps, _, _, retries) = if checked {
+        run_checked(&mut s, &what, QUASI_STATIC_SLACK, 1e-9, |s| {
+            s.walls[top].travel < 0.2 * DIAMETER
+        })
+    } else {
+        // Figures only: the largest interpenetration is printed, nothing asserted.
+        let mut worst: f64 = 0.0;
+        let mut retries = 0;
+        while s.walls[top].travel < 0.2 * DIAMETER {
+            retries += s.step().unwrap().retries;
+            worst = worst.max(interpenetration(&s) / s.grid.cell);
+        }
+        println!("{what}: largest interpenetration {worst:.3} cell");
+        (s.step_count, 0.0, worst, retries)
+    };
     println!(
         "ν = {poisson}: E_el = {:.3e} J/m, KE = {:.3e}, mean σyy = {:.3e} Pa, F_top = {:.3e} N/m, F_bottom = {:.3e}, travel {:.3e} m, volume {:.3e}",
         elastic_energy(&s),
@@ -327,13 +343,14 @@ fn incompressible(poisson: f64) -> (f64, f64, u64, usize) {
 }
 
 #[test]
-#[ignore = "fails: pressure checkerboard at ν = 0.49 (ratio 1.08 vs 0.74 at ν = 0.3); needs an anti-locking option"]
+#[ignore = "fails with the F-bar option too: checkerboard ratio 0.67 at ν = 0.49 and 0.71 at 0.499 (needs < 0.5; standard strain: 1.08, 0.97), markers 0.125 cell into the bottom wall between contact markers at ν = 0.49; the pressure noise sits 2–3 cells below the moving wall; see case1_figures"]
 fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
-    let (ref_ratio, ref_force, _, _) = incompressible(0.3);
+    let fbar = Volumetric::FBar;
+    let (ref_ratio, ref_force, _, _) = incompressible(0.3, fbar, true);
     println!("ν = 0.3: checkerboard ratio {ref_ratio:.3}, force {ref_force:.4e} N/m");
     let mut forces = Vec::new();
     for nu in [0.49, 0.499] {
-        let (ratio, force, steps, retries) = incompressible(nu);
+        let (ratio, force, steps, retries) = incompressible(nu, fbar, true);
         println!(
             "ν = {nu}: checkerboard ratio {ratio:.3}, force {force:.4e} N/m, {steps} steps, {retries} retries"
         );
@@ -355,6 +372,20 @@ fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
         ratio < 1.10 && ratio > 0.95,
         "force at ν = 0.499 / ν = 0.49 = {ratio:.3}: locking"
     );
+}
+
+/// Figures for the report: ratio and force with the standard strain and with F-bar.
+#[test]
+#[ignore = "figures only (~2 min): cargo test --release --test stability -- --ignored case1_figures --nocapture"]
+fn case1_figures() {
+    for vol in [Volumetric::Standard, Volumetric::FBar] {
+        for nu in [0.3, 0.49, 0.499] {
+            let (ratio, force, steps, retries) = incompressible(nu, vol, false);
+            println!(
+                "FIG {vol:?} ν = {nu}: checkerboard ratio {ratio:.3}, force {force:.4e} N/m, {steps} steps, {retries} retries"
+            );
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ use super::errors::in_callback;
 use super::maps::*;
 use super::{Every, Progress, SceneState, ScriptError, SharedRef};
 use crate::implicit::Kinematics;
-use crate::material::{LinearElastic, Material, VonMises};
+use crate::material::{LinearElastic, Material, Volumetric, VonMises};
 use crate::math::Vec2;
 use crate::output::Output;
 use crate::scene::{Scene, SolverSettings};
@@ -44,8 +44,15 @@ pub struct BodyHandle {
     id: usize,
 }
 
-const ELASTIC_KEYS: &[&str] = &["young", "poisson", "density"];
-const VON_MISES_KEYS: &[&str] = &["young", "poisson", "density", "yield_stress", "hardening"];
+const ELASTIC_KEYS: &[&str] = &["young", "poisson", "density", "volumetric"];
+const VON_MISES_KEYS: &[&str] = &[
+    "young",
+    "poisson",
+    "density",
+    "volumetric",
+    "yield_stress",
+    "hardening",
+];
 const SCENE_KEYS: &[&str] = &[
     "cell",
     "dt",
@@ -179,11 +186,25 @@ fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
             ELASTIC_KEYS
         },
     )?;
+    let volumetric = match map.get("volumetric") {
+        None => Volumetric::Standard,
+        Some(v) => match v.clone().into_string().ok().as_deref() {
+            Some("standard") => Volumetric::Standard,
+            Some("fbar") => Volumetric::FBar,
+            _ => {
+                return err(format!(
+                    "`volumetric` must be \"standard\" or \"fbar\" (cell-averaged volume \
+                     change against locking), got {v}"
+                ))
+            }
+        },
+    };
     let e = engine_result(LinearElastic::new(
         f64_req(map, "young", ctx)?,
         f64_req(map, "poisson", ctx)?,
         f64_or(map, "density", 1000.0)?,
-    ))?;
+    ))?
+    .with_volumetric(volumetric);
     if !plastic {
         return Ok(Material::LinearElastic(e));
     }
@@ -730,6 +751,12 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     engine.register_get("p_wave_speed", |m: &mut MaterialHandle| m.0.p_wave_speed());
     engine.register_get("young", |m: &mut MaterialHandle| m.0.elastic().young);
     engine.register_get("poisson", |m: &mut MaterialHandle| m.0.elastic().poisson);
+    engine.register_get("volumetric", |m: &mut MaterialHandle| -> String {
+        match m.0.volumetric() {
+            Volumetric::Standard => "standard".into(),
+            Volumetric::FBar => "fbar".into(),
+        }
+    });
 
     let sh = shared.clone();
     engine.register_fn("scene", move |m: Map| -> RResult<SceneHandle> {
