@@ -283,15 +283,11 @@ impl Plan {
                 },
             ),
             (
-                "anti-locking (cell-averaged volume change)".into(),
-                if self.anti_locking {
-                    if self.newton {
-                        "yes: F-bar".into()
-                    } else {
-                        "yes: B-bar, still linear".into()
-                    }
-                } else {
-                    "no".into()
+                "anti-locking (F-bar/B-bar)".into(),
+                match (self.anti_locking, self.newton) {
+                    (false, _) => "no".into(),
+                    (true, false) => "yes: cell-averaged B-bar, still linear".into(),
+                    (true, true) => "yes: cell-averaged volume change".into(),
                 },
             ),
             ("gravity".into(), yn(self.gravity)),

@@ -402,3 +402,50 @@ fn plan_and_newton_iterations_with_fbar() {
         }
     }
 }
+
+/// The script key: `volumetric: "fbar"` reaches the material and the plan; any other
+/// value is a script error that names the key and its allowed values.
+#[test]
+fn script_key_sets_the_option_and_rejects_other_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |body: &str| {
+        let f = dir.path().join("case.rhai");
+        std::fs::write(&f, body).unwrap();
+        std::process::Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+            .arg("--plan")
+            .arg(&f)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .output()
+            .unwrap()
+    };
+    let scene = r#"
+let s = scene(#{ cell: 0.01, dt: 1.0e-4 });
+s.add_disc(#{ center: [0.0, 0.05], radius: 0.05, material: mat });
+s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0] });
+s.run_until(|st| true);
+"#;
+    let ok = run(&format!(
+        "let mat = von_mises(#{{ young: 1.0e6, poisson: 0.49, yield_stress: 1.0e4, volumetric: \"fbar\" }});\nif mat.volumetric != \"fbar\" {{ throw \"not set\"; }}\n{scene}"
+    ));
+    let out = String::from_utf8_lossy(&ok.stdout).to_string();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(
+        out.lines()
+            .any(|l| l.trim_start().starts_with("anti-locking") && l.contains("yes")),
+        "{out}"
+    );
+    let bad = run(&format!(
+        "let mat = elastic(#{{ young: 1.0e6, poisson: 0.49, volumetric: \"bbar\" }});\n{scene}"
+    ));
+    let err = String::from_utf8_lossy(&bad.stderr).to_string();
+    assert!(!bad.status.success());
+    assert!(
+        err.contains("volumetric") && err.contains("\"standard\"") && err.contains("\"fbar\""),
+        "{err}"
+    );
+}

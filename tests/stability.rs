@@ -343,7 +343,7 @@ fn incompressible(poisson: f64, volumetric: Volumetric, checked: bool) -> (f64, 
 }
 
 #[test]
-#[ignore = "fails with the F-bar option too: checkerboard ratio 0.67 at ν = 0.49 and 0.71 at 0.499 (needs < 0.5; standard strain: 1.08, 0.97), markers 0.125 cell into the bottom wall between contact markers at ν = 0.49; the pressure noise sits 2–3 cells below the moving wall; see case1_figures"]
+#[ignore = "fails with the F-bar option too: checkerboard ratio 0.67 at ν = 0.49 and 0.71 at 0.499 (needs < 0.5; standard strain: 1.08, 0.97), boundary markers up to 0.13 cell into the walls between contact markers; the pressure noise sits 2–3 cells below the moving wall; see case1_figures"]
 fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
     let fbar = Volumetric::FBar;
     let (ref_ratio, ref_force, _, _) = incompressible(0.3, fbar, true);
