@@ -124,7 +124,11 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
         let mut body = body0.clone();
         for q in 0..body.points.len() {
             body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
-            body.points.state[q].stress = Sym::new(a0 - 1e5, -a0 - 1e5, 0.0, -1e5);
+            // Pre-stress: a pressure 1e5 Pa ± 2e4 Pa from point to point (the start
+            // pressure is projected too, a shift independent of Δu) plus the deviator
+            // q₀ = 0.95σy along diag(1, −1).
+            let pr = -1e5 + 2e4 * rng.next();
+            body.points.state[q].stress = Sym::new(a0 + pr, -a0 + pr, 0.0, pr);
         }
         let mut s = BodySolver::default();
         s.particle_to_grid_with(&body, cell, Vec2::zeros(), Volumetric::FBar);
@@ -447,5 +451,67 @@ s.run_until(|st| true);
     assert!(
         err.contains("volumetric") && err.contains("\"standard\"") && err.contains("\"fbar\""),
         "{err}"
+    );
+}
+
+/// The start pressure is projected too: at a zero increment each point's mean stress
+/// tr σ/3 becomes the volume-weighted mean of its cell (so the pressure is the projection
+/// of the total volume change, not a sum of projected increments), its deviator is
+/// untouched, Σ V tr σ is kept, and the elastic energy Σ V p²/(2K) can only fall
+/// (Jensen's inequality).
+#[test]
+fn start_pressure_is_cell_averaged() {
+    let cell = 2e-3;
+    let center = Vec2::new(0.0213, 0.0187);
+    let mut body = Body::disc(0, 0, DENSITY, center, 0.01, cell, 2, Vec2::zeros()).unwrap();
+    let mut rng = Lcg(3);
+    for st in body.points.state.iter_mut() {
+        let p = 1e5 * rng.next();
+        st.stress = Sym::new(p + 3e4 * rng.next(), p - 2e4, 1e4 * rng.next(), p);
+    }
+    let el = law(0.45);
+    let mat = Material::LinearElastic(el.clone());
+    let p = StepParams {
+        dt: 1e-4,
+        theta: 0.5,
+        flip: 1.0,
+        kinematics: Kinematics::Small,
+        gravity: Vec2::zeros(),
+    };
+    let mut s = solver_for(&body, cell, Volumetric::FBar);
+    let du = vec![Vec2::zeros(); s.nodes.len()];
+    let v = velocity_for_increment(&s, &du, &p);
+    s.residual(&body, &mat, &v, &p);
+    let pts = &body.points;
+    let key = |x: &Vec2| [(x.x / cell).floor() as i64, (x.y / cell).floor() as i64];
+    let mut cells: std::collections::HashMap<[i64; 2], (f64, f64)> = Default::default();
+    for q in 0..pts.len() {
+        let e = cells.entry(key(&pts.position[q])).or_default();
+        e.0 += pts.volume[q];
+        e.1 += pts.volume[q] * pts.state[q].stress.trace() / 3.0;
+    }
+    let (mut before, mut after, mut e0, mut e1) = (0.0, 0.0, 0.0, 0.0);
+    let k = el.bulk();
+    for q in 0..pts.len() {
+        let (vol, sum) = cells[&key(&pts.position[q])];
+        let (old, new) = (pts.state[q].stress, s.trial[q].stress);
+        // Round-off of a weighted mean of ~1e5 Pa values: 1e-9 Pa·(1e5) is generous.
+        assert!(
+            (new.trace() / 3.0 - sum / vol).abs() < 1e-4,
+            "point {q}: mean stress"
+        );
+        assert!(
+            sym_max(&new.dev().sub(&old.dev())) < 1e-6,
+            "point {q}: deviator changed"
+        );
+        before += pts.volume[q] * old.trace();
+        after += pts.volume[q] * new.trace();
+        e0 += pts.volume[q] * (old.trace() / 3.0).powi(2) / (2.0 * k);
+        e1 += pts.volume[q] * (new.trace() / 3.0).powi(2) / (2.0 * k);
+    }
+    assert!((after - before).abs() < 1e-12 * before.abs().max(1e-300) + 1e-12);
+    assert!(
+        e1 <= e0 * (1.0 + 1e-12),
+        "volumetric energy grew: {e0:e} → {e1:e}"
     );
 }

@@ -343,7 +343,7 @@ fn incompressible(poisson: f64, volumetric: Volumetric, checked: bool) -> (f64, 
 }
 
 #[test]
-#[ignore = "fails with the F-bar option too: checkerboard ratio 0.67 at ν = 0.49 and 0.71 at 0.499 (needs < 0.5; standard strain: 1.08, 0.97), boundary markers up to 0.13 cell into the walls between contact markers; the pressure noise sits 2–3 cells below the moving wall; see case1_figures"]
+#[ignore = "fails on interpenetration only: with the F-bar option the ratios pass (0.37 at ν = 0.49, 0.39 at 0.499, ν = 0.3: 0.34; standard strain 1.08, 0.97) and so does the force ratio (1.017), but the softer, unlocked disc lets the boundary markers between contact markers sink 0.126 cell (ν = 0.49) into the fixed wall (limit 0.1; standard strain: 0.019); see case1_figures"]
 fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
     let fbar = Volumetric::FBar;
     let (ref_ratio, ref_force, _, _) = incompressible(0.3, fbar, true);

@@ -21,9 +21,10 @@ pub use von_mises::VonMises;
 /// constraint per cell. With small kinematics this is the linear B-bar form
 /// Δε̄ = Δε + ½(θ̄ − θ) I (θ = tr Δε, in-plane), with finite kinematics the F-bar form
 /// ΔF̄ = (J̄/J)^{1/2} ΔF (plane strain: the out-of-plane stretch is 1, hence the square
-/// root). All points of a cell share their 4×4 B-spline stencil, so the averaged strain
-/// couples no new nodes: the matrix pattern, and the linear single-solve step of an
-/// elastic body, are unchanged.
+/// root). The start-of-step pressure is averaged over the cell as well, so the pressure is
+/// that of the averaged total volume change. All points of a cell share their 4×4
+/// B-spline stencil, so the averaged strain couples no new nodes: the matrix pattern, and
+/// the linear single-solve step of an elastic body, are unchanged.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Volumetric {
     /// Each point's own volume change (the paper's formulation).
