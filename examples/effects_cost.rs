@@ -40,7 +40,7 @@ fn scene(variant: &str, spec: &PackingSpec) -> mpmcd::Result<Scene> {
         Material::LinearElastic(elastic)
     };
     let settings = SolverSettings {
-        dt: 5e-6,
+        dt: 2.37e-6, // the explicit limit cell/c_p of this scene, as compaction.rhai
         flip: 0.0,
         ..Default::default()
     };

@@ -19,7 +19,7 @@ fn main() -> mpmcd::Result<()> {
     };
     let p = spec.generate()?;
     let settings = SolverSettings {
-        dt: 5e-6,
+        dt: 2.37e-6, // the explicit limit cell/c_p of this scene, as compaction.rhai
         flip: 0.0,
         ..Default::default()
     };

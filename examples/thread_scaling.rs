@@ -1,5 +1,5 @@
 //! Thread scaling of a step: the default compaction scene (a jammed packing of 300 elastic
-//! discs of 2–4 mm, 6 cells across the mean diameter, dt = 5 µs, top wall at 2 m/s, as
+//! discs of 2–4 mm, 6 cells across the mean diameter, dt = the explicit limit 2.37 µs, top wall at 2 m/s, as
 //! `scripts/compaction.rhai`) stepped on rayon pools of 1 and 2 threads, with the time of
 //! each stage from the scene's stage timers (`Scene::counters`).
 //!
@@ -183,7 +183,7 @@ fn main() -> mpmcd::Result<()> {
     }
     line_plot(
         out.join("thread_scaling.png"),
-        &format!("Speedup of a step ({count} discs, 6 cells across ⟨d⟩, dt = 5 µs)"),
+        &format!("Speedup of a step ({count} discs, 6 cells across ⟨d⟩, dt = cell/c_p)"),
         "threads",
         "speedup t(1 thread) / t(n threads)",
         &series,

@@ -58,7 +58,8 @@ impl CompactionBox {
 
     /// The README's default compaction (`scripts/compaction.rhai` with its defaults, but
     /// `count` discs): 2–4 mm, seed 1, E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³, 6 cells
-    /// across ⟨d⟩, dt = 5 µs, punch at 2 m/s, no FLIP blending.
+    /// across ⟨d⟩, dt = the explicit limit cell/c_p (2.37 µs), punch at 2 m/s, no FLIP
+    /// blending.
     pub fn default_elastic(count: usize) -> Result<CompactionBox> {
         let spec = crate::generate::PackingSpec {
             count,
