@@ -727,8 +727,25 @@ pub fn levenberg_marquardt(
         for k in 0..n {
             a[(k, k)] += lambda * jtj[(k, k)].max(1e-12 * dmax);
         }
+        // Active set: a parameter on a bound whose descent direction points out of the box
+        // is held there. Without this the step kept pushing it out, the projection put it
+        // back, and the other parameters crept along the bound by tiny decreases until the
+        // iteration limit (the 300-disc Eq. 6 fits with fG at 0).
+        let mut rhs = -&g;
+        for k in 0..n {
+            let at_lo = p[k] <= lo[k] && g[k] > 0.0;
+            let at_hi = p[k] >= hi[k] && g[k] < 0.0;
+            if at_lo || at_hi {
+                for j in 0..n {
+                    a[(k, j)] = 0.0;
+                    a[(j, k)] = 0.0;
+                }
+                a[(k, k)] = 1.0;
+                rhs[k] = 0.0;
+            }
+        }
         let step = match a.cholesky() {
-            Some(ch) => ch.solve(&(-&g)),
+            Some(ch) => ch.solve(&rhs),
             None => {
                 lambda *= 10.0;
                 if lambda > 1e16 {
@@ -1918,6 +1935,38 @@ mod tests {
             FitReport::elastic(&bad, E, NU),
             Err(Error::BadParameter { .. })
         ));
+    }
+
+    #[test]
+    fn lm_stops_on_a_bound_with_the_constrained_optimum() {
+        // y = 2x − 1 fitted by a·x + b with b ≥ 0: the constrained optimum is b = 0 and
+        // a = Σxy/Σx² (the least-squares slope through the origin). A projected step that
+        // keeps pushing b out of the box must not stall the fit at the iteration limit.
+        // Started away from both.
+        let xs: Vec<f64> = (1..=30).map(|i| i as f64 / 10.0).collect();
+        let ys: Vec<f64> = xs.iter().map(|x| 2.0 * x - 1.0).collect();
+        let slope = xs.iter().zip(&ys).map(|(x, y)| x * y).sum::<f64>()
+            / xs.iter().map(|x| x * x).sum::<f64>();
+        let f = levenberg_marquardt(
+            &[
+                Param::new("a", 0.5, -10.0, 10.0),
+                Param::new("b", 1.0, 0.0, 10.0),
+            ],
+            xs.len(),
+            |p, r| {
+                for i in 0..xs.len() {
+                    r[i] = p[0] * xs[i] + p[1] - ys[i];
+                }
+            },
+            &LmOptions::default(),
+        );
+        assert!(f.success, "{f:?}");
+        assert!(f.iterations < 100, "{f:?}");
+        assert_eq!(f.get("b").unwrap(), 0.0);
+        assert!(
+            (f.get("a").unwrap() - slope).abs() < 1e-8,
+            "{f:?} vs {slope}"
+        );
     }
 
     #[test]
