@@ -5,6 +5,8 @@
 //! that shows the locking itself is `tests/stability.rs` case 1. Tolerances are justified
 //! next to each assert.
 
+mod common;
+use common::tangent_fd_error;
 use mpmcd::body::Body;
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
@@ -41,49 +43,6 @@ fn velocity_for_increment(s: &BodySolver, du: &[Vec2], p: &StepParams) -> Vec<Ve
         .zip(&s.v_n)
         .map(|(d, vn)| (d / p.dt - (1.0 - p.theta) * vn) / p.theta)
         .collect()
-}
-
-/// Central finite differences of R(v) on every dof against the assembled M̂ = M + θ²h²K
-/// (mass diagonal removed from both). Returns the largest error relative to the largest
-/// stiffness entry, and the matrix.
-fn tangent_fd_error(
-    body: &Body,
-    mat: &Material,
-    s: &mut BodySolver,
-    v: &[Vec2],
-    p: &StepParams,
-) -> (f64, Vec<f64>) {
-    let n = s.ndof();
-    s.residual(body, mat, v, p);
-    s.factorize(body, p, 0).unwrap();
-    let mut a = s.iteration_matrix_dense();
-    for (i, m) in s.mass.iter().enumerate() {
-        a[(2 * i) * n + 2 * i] -= m;
-        a[(2 * i + 1) * n + 2 * i + 1] -= m;
-    }
-    let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.norm()));
-    // δ = 1e-6 |v|: truncation (δ/|v|)² ~ 1e-12 where the radial return curves the
-    // response (zero for the linear B-bar elastic residual); round-off ~1e-16|R|/δ ~ 1e-10.
-    let delta = 1e-6 * vmax;
-    let mut err: f64 = 0.0;
-    for j in 0..n {
-        let mut vp = v.to_vec();
-        let mut vm = v.to_vec();
-        let (node, comp) = (j / 2, j % 2);
-        vp[node][comp] += delta;
-        vm[node][comp] -= delta;
-        let rp = s.residual(body, mat, &vp, p);
-        let rm = s.residual(body, mat, &vm, p);
-        for i in 0..n {
-            let mut fd = (rp[i] - rm[i]) / (2.0 * delta);
-            if i == j {
-                fd -= s.mass[node];
-            }
-            err = err.max((fd - a[j * n + i]).abs() / kmax);
-        }
-    }
-    (err, a)
 }
 
 /// With small kinematics the B-bar strain is linear in Δu and the material tangent is

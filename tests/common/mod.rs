@@ -1,0 +1,51 @@
+//! Helpers shared by several test files (`mod common;`).
+
+use mpmcd::body::Body;
+use mpmcd::implicit::{BodySolver, StepParams};
+use mpmcd::material::Material;
+use mpmcd::math::Vec2;
+
+/// Central finite differences of R(v) on every dof, against the columns of the
+/// assembled M̂ = M + θ²h²K_T. Returns the largest error relative to the largest entry of
+/// the stiffness part θ²h²K_T (the mass diagonal, known exactly, is removed from both, so
+/// the comparison is on K alone).
+pub fn tangent_fd_error(
+    body: &Body,
+    mat: &Material,
+    s: &mut BodySolver,
+    v: &[Vec2],
+    p: &StepParams,
+) -> (f64, Vec<f64>) {
+    let n = s.ndof();
+    s.residual(body, mat, v, p);
+    s.factorize(body, p, 0).unwrap();
+    let mut a = s.iteration_matrix_dense();
+    for (i, m) in s.mass.iter().enumerate() {
+        a[(2 * i) * n + 2 * i] -= m;
+        a[(2 * i + 1) * n + 2 * i + 1] -= m;
+    }
+    let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.norm()));
+    // δ = 1e-6 |v|: the strain changes by hθδ|∇N| ~ 1e-6 of the increment, so truncation
+    // (δ/|v|)² ~ 1e-12 even where the radial return curves the response; round-off is
+    // ~1e-16 |R|/δ ~ 1e-10 of the entries.
+    let delta = 1e-6 * vmax;
+    let mut err: f64 = 0.0;
+    for j in 0..n {
+        let mut vp = v.to_vec();
+        let mut vm = v.to_vec();
+        let (node, comp) = (j / 2, j % 2);
+        vp[node][comp] += delta;
+        vm[node][comp] -= delta;
+        let rp = s.residual(body, mat, &vp, p);
+        let rm = s.residual(body, mat, &vm, p);
+        for i in 0..n {
+            let mut fd = (rp[i] - rm[i]) / (2.0 * delta);
+            if i == j {
+                fd -= s.mass[node];
+            }
+            err = err.max((fd - a[j * n + i]).abs() / kmax);
+        }
+    }
+    (err, a)
+}
