@@ -429,6 +429,19 @@ impl BodySolver {
             .collect()
     }
 
+    /// ∇Δu at point `q`: Σ_I Δu_I ⊗ ∇N_I(x_q) over its stencil.
+    fn point_gradient(&self, q: usize, du: &[Vec2]) -> Mat2 {
+        let st = &self.stencils[q];
+        let mut gd = Mat2::zeros();
+        for k in 0..16 {
+            let s = self.slots[q][k];
+            if s != NO_SLOT {
+                gd += du[s as usize] * st.g[k].transpose();
+            }
+        }
+        gd
+    }
+
     /// Evaluates the material at the iterate `v`: trial states and tangents, and returns
     /// the residual R(v) without contact (N·s/m per dof), interleaved x, y.
     pub fn residual(
@@ -451,13 +464,7 @@ impl BodySolver {
         let mut f = vec![Vec2::zeros(); n];
         for q in 0..np {
             let st = &self.stencils[q];
-            let mut gd = Mat2::zeros();
-            for k in 0..16 {
-                let s = self.slots[q][k];
-                if s != NO_SLOT {
-                    gd += du[s as usize] * st.g[k].transpose();
-                }
-            }
+            let gd = self.point_gradient(q, &du);
             self.grad_du[q] = gd;
             let old = pts.state[q];
             let (start, de) = match p.kinematics {
@@ -526,14 +533,7 @@ impl BodySolver {
         let mut a = Vec::with_capacity(np);
         let mut j = Vec::with_capacity(np);
         for q in 0..np {
-            let st = &self.stencils[q];
-            let mut gd = Mat2::zeros();
-            for k in 0..16 {
-                let s = self.slots[q][k];
-                if s != NO_SLOT {
-                    gd += du[s as usize] * st.g[k].transpose();
-                }
-            }
+            let gd = self.point_gradient(q, &du);
             self.grad_du[q] = gd;
             let jq = (Mat2::identity() + gd).determinant();
             j.push(jq);
