@@ -60,6 +60,37 @@ fn shipped_scripts_announce_their_plan() {
     );
 }
 
+/// compaction.rhai's default step is the explicit limit cell/c_p of whatever material and
+/// resolution it is given (the σ–Φ curve is not converged in dt beyond it, docs/
+/// accuracy.md): the plan reports dt / explicit = 1.00 for other E, ν, ρ and cells too,
+/// and an explicit `dt` overrides it.
+#[test]
+fn compaction_step_defaults_to_the_explicit_limit_of_its_material() {
+    for sets in [
+        vec![],
+        vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"],
+        vec!["material=plastic", "nu=0.49", "cells=4"],
+    ] {
+        let mut args = vec!["scripts/compaction.rhai", "--set", "count=20"];
+        for kv in &sets {
+            args.extend_from_slice(&["--set", kv]);
+        }
+        let p = plan(&args);
+        assert!(has(&p, "dt / explicit limit", "1.00"), "{sets:?}: {p}");
+    }
+    let p = plan(&[
+        "scripts/compaction.rhai",
+        "--set",
+        "count=20",
+        "--set",
+        "dt=1e-4",
+    ]);
+    assert!(
+        has(&p, "dt (s)", "1e-4") && !has(&p, "dt / explicit limit", "1.00"),
+        "{p}"
+    );
+}
+
 fn disc_scene(material: Material) -> Scene {
     let mut s = Scene::new(
         2e-3,
