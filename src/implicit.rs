@@ -472,11 +472,7 @@ impl BodySolver {
                 Kinematics::Finite => {
                     let fm = Mat2::identity() + gd;
                     let r = polar_rotation(&fm);
-                    let rotated = MaterialState {
-                        stress: old.stress.rotated(&r),
-                        plastic_strain: old.plastic_strain.rotated(&r),
-                        eq_plastic_strain: old.eq_plastic_strain,
-                    };
+                    let rotated = old.rotated(&r);
                     (rotated, hencky_increment(&fm))
                 }
             };
@@ -564,11 +560,7 @@ impl BodySolver {
                 Kinematics::Finite => {
                     let fm = Mat2::identity() + gd;
                     let r = polar_rotation(&fm);
-                    let rotated = MaterialState {
-                        stress: old.stress.rotated(&r),
-                        plastic_strain: old.plastic_strain.rotated(&r),
-                        eq_plastic_strain: old.eq_plastic_strain,
-                    };
+                    let rotated = old.rotated(&r);
                     // A J or J̄ ≤ 0 gives NaN, which the step's guards catch (retry).
                     (rotated, hencky_increment(&fm), 0.5 * (mean[q] / j[q]).ln())
                 }

@@ -34,7 +34,7 @@ pub enum Volumetric {
     FBar,
 }
 
-use crate::math::{Mat3, Sym};
+use crate::math::{Mat2, Mat3, Sym};
 
 /// State carried by each material point.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -45,6 +45,18 @@ pub struct MaterialState {
     pub plastic_strain: Sym,
     /// Equivalent (accumulated) plastic strain ε̄ᵖ = ∫ √(2/3 ε̇ᵖ:ε̇ᵖ) dt.
     pub eq_plastic_strain: f64,
+}
+
+impl MaterialState {
+    /// The state carried along by the in-plane rotation `r` (finite kinematics): stress
+    /// and plastic strain rotated as tensors, the scalar ε̄ᵖ unchanged.
+    pub fn rotated(&self, r: &Mat2) -> MaterialState {
+        MaterialState {
+            stress: self.stress.rotated(r),
+            plastic_strain: self.plastic_strain.rotated(r),
+            eq_plastic_strain: self.eq_plastic_strain,
+        }
+    }
 }
 
 /// A particle material.
