@@ -6,7 +6,7 @@
 //! next to each assert.
 
 mod common;
-use common::tangent_fd_error;
+use common::{tangent_fd_error, Lcg};
 use mpmcd::body::Body;
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
@@ -19,18 +19,6 @@ fn law(poisson: f64) -> LinearElastic {
     LinearElastic::new(YOUNG, poisson, DENSITY)
         .unwrap()
         .with_volumetric(Volumetric::FBar)
-}
-
-/// Deterministic pseudo-random numbers in [−1, 1) (LCG, no dependency).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
 }
 
 fn node_x(n: [i64; 2], cell: f64) -> Vec2 {

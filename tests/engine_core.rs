@@ -4,7 +4,7 @@
 //! is an output of the code itself.
 
 mod common;
-use common::tangent_fd_error;
+use common::{tangent_fd_error, Lcg};
 use mpmcd::body::{Body, Points};
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, MaterialState, VonMises};
@@ -27,18 +27,6 @@ fn elastic() -> Material {
 
 fn von_mises(yield_stress: f64, hardening: f64) -> Material {
     Material::VonMises(VonMises::new(elastic_law(), yield_stress, hardening).unwrap())
-}
-
-/// Deterministic pseudo-random numbers in [−1, 1) (LCG, no dependency).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
 }
 
 /// A body made by hand from point positions inside a disc of `radius` around `center`:

@@ -49,3 +49,16 @@ pub fn tangent_fd_error(
     }
     (err, a)
 }
+
+/// Deterministic pseudo-random numbers in [−1, 1) (LCG, no dependency).
+pub struct Lcg(pub u64);
+impl Lcg {
+    #[allow(clippy::should_implement_trait)]
+    pub fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
