@@ -43,6 +43,7 @@ fn params(s: &Scene) -> StepParams {
         flip: s.settings.flip,
         kinematics: s.settings.kinematics,
         gravity: s.gravity,
+        ghost_penalty: s.settings.ghost_penalty,
     }
 }
 

@@ -44,6 +44,8 @@ pub struct StepParams {
     pub kinematics: Kinematics,
     /// Body force per unit mass (m/s²).
     pub gravity: Vec2,
+    /// Ghost penalty β (-), see [`GHOST_BOUNDARY_MASS_FRACTION`].
+    pub ghost_penalty: f64,
 }
 
 const NO_SLOT: u32 = u32::MAX;
@@ -61,6 +63,34 @@ const NO_SLOT: u32 = u32::MAX;
 /// Nodes above 1% are those within about 1.5 cells of the outer points; the markers, a
 /// quarter cell outside those points, lose under 0.5% of their spline weight.
 pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
+
+/// Nodes lighter than this fraction of a body's heaviest node are its boundary nodes: the
+/// ghost penalty ties them to the interior (-).
+///
+/// Why: a cubic B-spline body has two layers of nodes beyond its outer points, carrying
+/// ~10⁻³–10⁻¹ of a full node's mass and stiffness. Nothing but the outermost points holds
+/// them, so the compressive stress of those points pushes them outwards; the points' own
+/// positions (from N_I) stay put, held by the contacts, but their strain (from ∇N_I)
+/// sees the outer nodes recede. Boundary material then keeps less compression than its
+/// positions imply: a block compressed in a frictionless box (uniaxial strain, ν = 0.45,
+/// 6 cells across) carried 57% of the analytic wall force, its volume fell 4% where the
+/// box lost 8%, and the shortfall grew with the number of steps at a given wall travel
+/// (the compaction's stress fell 40% from 1× to 10× the explicit step).
+///
+/// The penalty (a ghost penalty in the sense of Burman 2010, used for MPM by Coombs et
+/// al. 2023, here in finite-difference form) adds ½ γ |Δ³Δu|² for every four
+/// consecutive active nodes along a grid line that include a boundary node, where Δ³
+/// is the third difference (−1, 3, −3, 1) and γ = β (λ + 2μ). Δ³ vanishes on quadratic
+/// fields, so smooth deformation is not resisted; only the free, non-smooth motion of
+/// the outer nodes is. With β = 1 that block carries 99% of the analytic force at 6
+/// cells, and the compaction's stress changes by under 10% from 3× to 30× at a slow
+/// wall. The penalty acts on the step increment only (the grid is rebuilt every step),
+/// is linear, and keeps the stiffness pattern (lines span four nodes, within the
+/// pattern's reach of three).
+pub const GHOST_BOUNDARY_MASS_FRACTION: f64 = 0.9;
+
+/// Third difference along a line of four nodes.
+const GHOST_STENCIL: [f64; 4] = [-1.0, 3.0, -3.0, 1.0];
 
 /// Interpolation weights of a boundary point on one body's nodes: the cubic B-spline
 /// weights of the point's 4×4 stencil on the nodes where the body has mass, scaled down on
@@ -140,6 +170,12 @@ pub struct BodySolver {
     f_ext: Vec<Vec2>,
     stencils: Vec<Stencil>,
     slots: Vec<[u32; 16]>,
+    /// Ghost-penalty lines (four consecutive active nodes along x or y, at least one a
+    /// boundary node) and their stiffness γ (Pa); built by the first
+    /// [`residual`](Self::residual) of a step that asks for them.
+    ghost_lines: Vec<[u32; 4]>,
+    ghost_gamma: f64,
+    ghost_built: bool,
     /// Trial material state at the current iterate.
     pub trial: Vec<MaterialState>,
     tangents: Vec<Mat3>,
@@ -319,6 +355,9 @@ impl BodySolver {
         }
         self.boundary_mass_floor =
             BOUNDARY_NODE_MASS_FRACTION * self.mass.iter().cloned().fold(0.0, f64::max);
+        self.ghost_built = false;
+        self.ghost_lines.clear();
+        self.ghost_gamma = 0.0;
         self.slots.clear();
         for st in &self.stencils {
             let mut s = [NO_SLOT; 16];
@@ -421,6 +460,69 @@ impl BodySolver {
         pr
     }
 
+    /// The ghost-penalty lines of the current nodes and γ = β(λ + 2μ) (see
+    /// [`GHOST_BOUNDARY_MASS_FRACTION`]); none when β = 0.
+    fn build_ghost(&mut self, material: &Material, beta: f64) {
+        self.ghost_built = true;
+        self.ghost_lines.clear();
+        self.ghost_gamma = beta * material.elastic().p_wave_modulus();
+        if beta <= 0.0 {
+            return;
+        }
+        let thr = GHOST_BOUNDARY_MASS_FRACTION * self.mass.iter().cloned().fold(0.0, f64::max);
+        for (i, nd) in self.nodes.iter().enumerate() {
+            for e in [[1i64, 0i64], [0, 1]] {
+                let mut line = [i as u32; 4];
+                let mut boundary = false;
+                let mut complete = true;
+                for (k, l) in line.iter_mut().enumerate() {
+                    let k = k as i64;
+                    match self.slot([nd[0] + e[0] * k, nd[1] + e[1] * k]) {
+                        Some(sk) => {
+                            *l = sk as u32;
+                            boundary |= self.mass[sk] < thr;
+                        }
+                        None => complete = false,
+                    }
+                }
+                if complete && boundary {
+                    self.ghost_lines.push(line);
+                }
+            }
+        }
+    }
+
+    /// Adds the ghost-penalty force −γ Σ_lines c (c·Δu), c = [`GHOST_STENCIL`].
+    fn add_ghost_force(&self, du: &[Vec2], f: &mut [Vec2]) {
+        for line in &self.ghost_lines {
+            let d = (0..4).fold(Vec2::zeros(), |acc, k| {
+                acc + GHOST_STENCIL[k] * du[line[k] as usize]
+            });
+            for k in 0..4 {
+                f[line[k] as usize] -= self.ghost_gamma * GHOST_STENCIL[k] * d;
+            }
+        }
+    }
+
+    /// Adds c·γ Σ_lines c cᵀ (the same for x and y) to the assembled values.
+    fn assemble_ghost(&mut self, c: f64, reach: i64) {
+        let w = (2 * reach + 1) as usize;
+        let g = c * self.ghost_gamma;
+        for line in &self.ghost_lines {
+            for a in 0..4 {
+                for b in 0..4 {
+                    let (si, sj) = (line[a] as usize, line[b] as usize);
+                    let (ni, nj) = (self.nodes[si], self.nodes[sj]);
+                    let off = (ni[1] - nj[1] + reach) * w as i64 + (ni[0] - nj[0] + reach);
+                    let r = self.rank[sj * w * w + off as usize] as usize;
+                    let k = g * GHOST_STENCIL[a] * GHOST_STENCIL[b];
+                    self.values[self.colptr[2 * sj] + 2 * r] += k;
+                    self.values[self.colptr[2 * sj + 1] + 2 * r + 1] += k;
+                }
+            }
+        }
+    }
+
     /// Nodal displacement increment Δu = h(θ v + (1 − θ) vⁿ) (m).
     pub fn increment(&self, v: &[Vec2], p: &StepParams) -> Vec<Vec2> {
         v.iter()
@@ -455,6 +557,9 @@ impl BodySolver {
         self.trial.resize(np, MaterialState::default());
         self.tangents.resize(np, Mat3::zeros());
         self.grad_du.resize(np, Mat2::zeros());
+        if !self.ghost_built {
+            self.build_ghost(material, p.ghost_penalty);
+        }
         if self.fbar.is_some() {
             return self.residual_fbar(body, material, v, p);
         }
@@ -489,6 +594,10 @@ impl BodySolver {
                         vol * Vec2::new(sig.xx * g.x + sig.xy * g.y, sig.xy * g.x + sig.yy * g.y);
                 }
             }
+        }
+        if !self.ghost_lines.is_empty() {
+            let du = self.increment(v, p);
+            self.add_ghost_force(&du, &mut f);
         }
         self.momentum_residual(v, &f, p)
     }
@@ -613,6 +722,10 @@ impl BodySolver {
         pr.mean = mean;
         pr.jbar = jbar;
         self.fbar = Some(pr);
+        if !self.ghost_lines.is_empty() {
+            let du = self.increment(v, p);
+            self.add_ghost_force(&du, &mut f);
+        }
         self.momentum_residual(v, &f, p)
     }
 
@@ -704,6 +817,9 @@ impl BodySolver {
             let r = self.rank[i * w * w + center] as usize;
             self.values[self.colptr[2 * i] + 2 * r] += m;
             self.values[self.colptr[2 * i + 1] + 2 * r + 1] += m;
+        }
+        if !self.ghost_lines.is_empty() {
+            self.assemble_ghost(c, reach);
         }
         if self.fbar.is_some() {
             self.assemble_fbar(body, c);

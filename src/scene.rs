@@ -39,10 +39,23 @@ pub struct SolverSettings {
     /// by ×1.5, up to `dt` again.
     #[serde(default = "default_dt_grow_after")]
     pub dt_grow_after: usize,
+    /// Ghost penalty β (-): the stiffness β(λ + 2μ) that ties a body's boundary nodes to
+    /// the smooth extension of its interior (see `implicit::GHOST_BOUNDARY_MASS_FRACTION`);
+    /// 0 switches it off.
+    #[serde(default = "default_ghost_penalty")]
+    pub ghost_penalty: f64,
 }
 
 fn default_dt_grow_after() -> usize {
     10
+}
+
+/// β = 1: on the block benchmarks of tests/boundary_accuracy.rs (6 cells across) the wall
+/// force is within 1% of the analytic one from β = 1 on (0.1: within 7%), while the
+/// NLGS sweeps per step grow with β (confined block at 3× cell/c_p: 4 without, 16 at
+/// β = 1, 31 at β = 10).
+fn default_ghost_penalty() -> f64 {
+    1.0
 }
 
 /// Factor by which a reduced time step grows back after `dt_grow_after` easy steps: slow
@@ -70,6 +83,7 @@ impl Default for SolverSettings {
             points_per_cell: 2,
             dt_min: None,
             dt_grow_after: default_dt_grow_after(),
+            ghost_penalty: default_ghost_penalty(),
         }
     }
 }
@@ -105,6 +119,13 @@ impl SolverSettings {
             "",
         )?;
         check_range("flip", self.flip, Some((0.0, true)), Some((1.0, true)), "")?;
+        check_range(
+            "ghost_penalty",
+            self.ghost_penalty,
+            Some((0.0, true)),
+            Some((1e6, true)),
+            "",
+        )?;
         check_range(
             "newton_tolerance",
             self.newton_tolerance,
@@ -242,6 +263,10 @@ pub struct Plan {
     /// Some body's material averages its volume change per cell (F-bar / B-bar).
     #[serde(default)]
     pub anti_locking: bool,
+    /// The ghost penalty ties the boundary nodes of each body to its interior
+    /// (`ghost_penalty` > 0; see `implicit::GHOST_BOUNDARY_MASS_FRACTION`).
+    #[serde(default)]
+    pub ghost_penalty: bool,
 }
 
 impl Plan {
@@ -289,6 +314,10 @@ impl Plan {
                     (true, false) => "yes: cell-averaged B-bar, still linear".into(),
                     (true, true) => "yes: cell-averaged volume change".into(),
                 },
+            ),
+            (
+                "ghost penalty at the boundary nodes".into(),
+                yn(self.ghost_penalty),
             ),
             ("gravity".into(), yn(self.gravity)),
             ("body-body contact".into(), yn(self.body_contact)),
@@ -471,6 +500,7 @@ impl Scene {
                 .bodies
                 .iter()
                 .any(|b| self.materials[b.material].volumetric() == Volumetric::FBar),
+            ghost_penalty: self.settings.ghost_penalty > 0.0,
         }
     }
 
@@ -481,6 +511,7 @@ impl Scene {
             flip: self.settings.flip,
             kinematics: self.settings.kinematics,
             gravity: self.gravity,
+            ghost_penalty: self.settings.ghost_penalty,
         }
     }
 

@@ -53,6 +53,7 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
+        ghost_penalty: 1.0,
     };
     // Deviatoric strain raising q by ~0.3σy from q₀ = 0.95σy, a volumetric part and a
     // quadratic term that makes the volumetric strain vary across the disc (so the
@@ -159,6 +160,7 @@ fn rigid_motion_is_stress_free_with_fbar() {
             flip: 1.0,
             kinematics,
             gravity: Vec2::zeros(),
+            ghost_penalty: 1.0,
         };
         let mut s = solver_for(&body, cell, Volumetric::FBar);
         let t = Vec2::new(1.3e-3, -0.7e-3);
@@ -215,6 +217,7 @@ fn uniform_strain_gives_the_standard_stress_with_fbar() {
             flip: 1.0,
             kinematics,
             gravity: Vec2::zeros(),
+            ghost_penalty: 1.0,
         };
         let mut out = Vec::new();
         for (mat, vol) in [(&standard, Volumetric::Standard), (&fbar, Volumetric::FBar)] {
@@ -266,6 +269,12 @@ impl mpmcd::wall::WallMotion for Ramp {
 
 /// The paper's disc (D = 60 mm, 12 cells across) between two frictionless walls, the top
 /// one moving down at 0.5 m/s.
+///
+/// Finite kinematics runs without the ghost penalty: with it (β = 1) the von Mises disc's
+/// Newton loop, whose finite-kinematics tangent lacks the geometric terms, reached its
+/// cap in some steps (69 retries, 707 steps instead of 186; mean 6 iterations, max 25),
+/// which is a known open problem of that option, not of the volumetric projection tested
+/// here.
 fn squeeze(material: Material, kinematics: Kinematics) -> (mpmcd::Scene, usize) {
     let d = 0.06;
     let cell = d / 12.0;
@@ -276,6 +285,10 @@ fn squeeze(material: Material, kinematics: Kinematics) -> (mpmcd::Scene, usize) 
             dt: 1e-4,
             flip: 0.0,
             kinematics,
+            ghost_penalty: match kinematics {
+                Kinematics::Small => 1.0,
+                Kinematics::Finite => 0.0,
+            },
             ..Default::default()
         },
     )
@@ -424,6 +437,7 @@ fn start_pressure_is_cell_averaged() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
+        ghost_penalty: 1.0,
     };
     let mut s = solver_for(&body, cell, Volumetric::FBar);
     let du = vec![Vec2::zeros(); s.nodes.len()];

@@ -148,8 +148,8 @@ fn read_history(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// Paper's single disc (E = 10 MPa, ν = 0.45, D = 60 mm) loaded quasi-statically: slow
-/// wall (0.02 m/s, ramped) on a coarse grid (16 cells across) with a large step (5× the
-/// explicit limit).
+/// wall (0.02 m/s, ramped) on a coarse grid (24 cells across) with a large step (about
+/// 8× the explicit limit).
 #[test]
 fn quasi_static_single_disc_balances_and_is_monotone() {
     let dir = tempfile::tempdir().unwrap();
@@ -160,7 +160,7 @@ fn quasi_static_single_disc_balances_and_is_monotone() {
         "--out",
         out.to_str().unwrap(),
         "--set",
-        "cells=16",
+        "cells=24",
         "--set",
         "speed=0.02",
         "--set",
@@ -202,7 +202,10 @@ fn quasi_static_single_disc_balances_and_is_monotone() {
     }
     // Small-strain reference (Johnson, Contact Mechanics §5.6, plane strain, two flat
     // frictionless plates): δ = 2P(1−ν²)/(πE)·(2 ln(4R/a) − 1), a = √(4PR(1−ν²)/(πE)).
-    // It holds to a few per cent for δ/D ≲ 0.02; at 16 cells across the disc we allow 5%.
+    // It holds to a few per cent for δ/D ≲ 0.02 once the contact is a few cells wide:
+    // Johnson δ / simulated δ over ε = 0.012–0.02 was 1.045–1.065 at 16 cells, 1.00–1.04
+    // at 24 and 1.00–1.01 at 32 (at 48: 1.00–1.01; without the ghost penalty 0.95–0.96
+    // at 48 cells, the wall force converging from below). We allow 5% at 24 cells.
     let (e_mod, nu, r0) = (10.0e6, 0.45, 0.03);
     let c = (1.0 - nu * nu) / (std::f64::consts::PI * e_mod);
     let mut checked = 0;

@@ -7,7 +7,10 @@
 use std::path::Path;
 use std::process::Command;
 
-use mpmcd::body::{signed_distance, Body, Points};
+mod common;
+use common::block;
+
+use mpmcd::body::{signed_distance, Body};
 use mpmcd::contact::BodyPairing;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
@@ -26,34 +29,6 @@ fn elastic() -> Material {
 
 fn shear_modulus() -> f64 {
     YOUNG / (2.0 * (1.0 + POISSON))
-}
-
-/// A rectangular block w × h (m) with its lower-left corner at `corner`, 2×2 points per
-/// cell and a CCW boundary polyline with markers every quarter cell.
-fn block(cell: f64, w: f64, h: f64, corner: Vec2) -> Body {
-    let sub = 0.5 * cell;
-    let (nx, ny) = ((w / sub).round() as usize, (h / sub).round() as usize);
-    let vol = w * h / (nx * ny) as f64;
-    let mut points = Points::default();
-    for j in 0..ny {
-        for i in 0..nx {
-            let x = corner + Vec2::new((i as f64 + 0.5) * sub, (j as f64 + 0.5) * sub);
-            points.push(x, Vec2::zeros(), vol, DENSITY);
-        }
-    }
-    let q = 0.25 * cell;
-    let (mx, my) = ((w / q).round() as usize, (h / q).round() as usize);
-    let mut surface = Vec::new();
-    surface.extend((0..mx).map(|k| corner + Vec2::new(k as f64 * q, 0.0)));
-    surface.extend((0..my).map(|k| corner + Vec2::new(w, k as f64 * q)));
-    surface.extend((0..mx).map(|k| corner + Vec2::new(w - k as f64 * q, h)));
-    surface.extend((0..my).map(|k| corner + Vec2::new(0.0, h - k as f64 * q)));
-    Body {
-        id: 0,
-        material: 0,
-        points,
-        surface,
-    }
 }
 
 /// Smooth ramp 0 → 1 over `t_ramp` (half cosine), then 1.
@@ -292,7 +267,7 @@ fn disc_slides_down_a_frictionless_incline_at_g_sin_alpha() {
 /// The block used for stick and slip: 60 mm × 20 mm (wide and low, so it slides rather
 /// than tips: tipping needs tan α > w/h = 3), its bottom face on the wall.
 fn incline_block() -> Body {
-    block(2.5e-3, 0.06, 0.02, Vec2::new(-0.03, 0.0))
+    block(2.5e-3, 0.06, 0.02, Vec2::new(-0.03, 0.0), DENSITY)
 }
 
 #[test]
@@ -463,7 +438,7 @@ fn disc_column(pairing: BodyPairing) {
     let weight: f64 = s.bodies.iter().map(|b| b.mass() * G).sum();
     let (mut fsum, mut n, mut nlgs) = (0.0, 0usize, 0usize);
     let (mut ke_mid, mut ke_end) = (0.0f64, 0.0f64);
-    let steps = 1000; // 0.2 s
+    let steps = 2000; // 0.4 s
     for k in 0..steps {
         let rep = s.step().unwrap();
         assert!(rep.contact.converged, "NLGS converged at step {k}");
@@ -472,7 +447,7 @@ fn disc_column(pairing: BodyPairing) {
             fsum += s.walls[0].normal_force();
             n += 1;
         }
-        // Largest kinetic energy over 0.1 ms windows at 0.1 s and at the end.
+        // Largest kinetic energy over 0.01 s windows at 0.2 s and at the end.
         if (steps / 2..steps / 2 + 50).contains(&k) {
             ke_mid = ke_mid.max(s.kinetic_energy());
         }
@@ -482,17 +457,18 @@ fn disc_column(pairing: BodyPairing) {
     }
     let f = fsum / n as f64;
     eprintln!(
-        "disc column ({pairing:?}): mean bottom force / weight over 0.1–0.2 s = {:.6} (weight {weight:.4} N/m), \
-         KE {ke_mid:.2e} J/m at 0.1 s, {ke_end:.2e} J/m at 0.2 s, NLGS iterations/step {:.1}",
+        "disc column ({pairing:?}): mean bottom force / weight over 0.2–0.4 s = {:.6} (weight {weight:.4} N/m), \
+         KE {ke_mid:.2e} J/m at 0.2 s, {ke_end:.2e} J/m at 0.4 s, NLGS iterations/step {:.1}",
         f / weight,
         nlgs as f64 / steps as f64
     );
     // Settling: the column rings on its contact compliance (period T ≈ 0.04 s) after
-    // the sudden start; PIC damps it, so its kinetic energy must fall from 0.1 s to 0.2 s,
-    // and at 0.2 s the ringing must move the discs by less than 0.01 cell: velocity
+    // the sudden start; PIC damps it, so its kinetic energy must fall from 0.2 s to 0.4 s,
+    // and at 0.4 s the ringing must move the discs by less than 0.01 cell: velocity
     // amplitude below 0.01·cell·2π/T, KE below ½ M that². (With node-based contact and
     // the default slop the column was pumped up, KE 0.3 → 0.5 J/m; marker-based contact
-    // keeps it near 1e-5 J/m.)
+    // keeps it near 1e-5 J/m. The run was 0.2 s long until the ghost penalty: with it
+    // the two-way column rings longer, KE 2.8e-5 J/m at 0.2 s against 6e-6 without.)
     let mass: f64 = s.bodies.iter().map(|b| b.mass()).sum();
     let v_rest = 0.01 * cell * 2.0 * std::f64::consts::PI / 0.04;
     let ke_rest = 0.5 * mass * v_rest * v_rest;
@@ -500,7 +476,7 @@ fn disc_column(pairing: BodyPairing) {
         ke_end < ke_mid && ke_end < ke_rest,
         "the column does not settle: KE {ke_mid:e} → {ke_end:e} J/m (at rest below {ke_rest:e})"
     );
-    // The mean wall force over 0.1–0.2 s (2.5 ringing periods) is the weight plus the
+    // The mean wall force over 0.2–0.4 s (5 ringing periods) is the weight plus the
     // change of the column's momentum over the window divided by its length, so it
     // tests that the column is at rest on the wall on average; 0.5% as asked.
     assert!(

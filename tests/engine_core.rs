@@ -340,6 +340,7 @@ fn uniform_strain_patch_test() {
                     flip: 1.0,
                     kinematics,
                     gravity: Vec2::zeros(),
+                    ghost_penalty: 1.0,
                 };
                 let mut s = BodySolver::default();
                 s.particle_to_grid(&body, cell, Vec2::zeros());
@@ -411,8 +412,8 @@ fn uniform_strain_patch_test() {
 // ---------------------------------------------------------------------------------------
 
 /// The assembled iteration matrix is the exact Jacobian of the residual, for an elastic
-/// body and for a von Mises body in the plastic regime (H = 0 and H = 1 MPa), at a
-/// non-uniform increment. The time step makes θ²h²K ~ 100 M so the check is on K.
+/// body and for a von Mises body in the plastic regime (H = 0 and H = 1 MPa), and for the
+/// elastic body with the ghost penalty, at a non-uniform increment. The time step makes θ²h²K ~ 100 M so the check is on K.
 #[test]
 fn iteration_matrix_is_the_jacobian_of_the_residual() {
     let cell = 3e-3;
@@ -430,6 +431,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
+        ghost_penalty: 1.0,
     };
     // Deviatoric strain along diag(1, −1) raising q by ~0.3σy (from q₀ = 0.95σy along
     // the same direction), a volumetric part, and a quadratic term that makes the strain
@@ -443,13 +445,21 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         l * d + Vec2::new(b * d.x * d.x / (2.0 * radius), b * d.x * d.y / radius)
     };
     let a0 = 0.95 * sigma_y / 3f64.sqrt();
-    let cases: Vec<(&str, Material)> = vec![
-        ("elastic", elastic()),
-        ("von Mises H = 0", von_mises(sigma_y, 0.0)),
-        ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6)),
+    // The material cases without the ghost penalty, whose boundary-node stiffness
+    // (~20β(λ + 2μ) on the diagonal) would otherwise dominate the comparison of the
+    // plastic with the elastic tangent; then the elastic case with it.
+    let cases: Vec<(&str, Material, f64)> = vec![
+        ("elastic", elastic(), 0.0),
+        ("von Mises H = 0", von_mises(sigma_y, 0.0), 0.0),
+        ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6), 0.0),
+        ("elastic with ghost penalty β = 1", elastic(), 1.0),
     ];
     let mut k_elastic: Option<Vec<f64>> = None;
-    for (name, mat) in &cases {
+    for (name, mat, ghost) in &cases {
+        let p = StepParams {
+            ghost_penalty: *ghost,
+            ..p
+        };
         let mut body = body0.clone();
         for q in 0..body.points.len() {
             body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
@@ -497,6 +507,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         assert!(asym < 1e-12 * kmax, "{name}: asymmetry {asym:e}");
         match &k_elastic {
             None => k_elastic = Some(a.clone()),
+            Some(_) if *ghost > 0.0 => {}
             Some(ke) => {
                 // The plastic tangent really differs from the elastic one (the check would
                 // otherwise not test the return-mapping tangent).
@@ -674,6 +685,7 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
                 flip: 1.0,
                 kinematics,
                 gravity: Vec2::zeros(),
+                ghost_penalty: 1.0,
             };
             let mut s = BodySolver::default();
             for _ in 0..n_steps {

@@ -129,8 +129,12 @@ fn check_path(r: &Run) -> (f64, f64) {
         assert_eq!(row[fb], 0.0);
     }
     // At rest: the kinetic energy is below 1e-4 of the work the wall did at the peak
-    // (½ F δ; measured ≤ 1.1e-5), and the height no longer changes on the scale of the
-    // set bounds below (1e-3 of the peak displacement; measured 1e-5 of it).
+    // (½ F δ; measured ≤ 1.1e-5), and the height rings by less than 1% of the peak
+    // displacement over the second half of the rest, a fifth of the elastic set bound
+    // below, so that the set taken from the mean late height is good to a fraction of
+    // that bound. A free elastic disc keeps ringing: PIC damps it slowly (measured
+    // 1.5e-3 of the peak; 1e-5 before the ghost penalty, when the free boundary nodes
+    // absorbed the ringing).
     let peak = r.rows.iter().map(|x| x[disp]).fold(0.0, f64::max);
     let work = 0.5 * TARGET * peak;
     let late = &rest[rest.len() / 2..];
@@ -144,7 +148,7 @@ fn check_path(r: &Run) -> (f64, f64) {
     let hs = Run::values(late, height);
     let range =
         hs.iter().cloned().fold(f64::MIN, f64::max) - hs.iter().cloned().fold(f64::MAX, f64::min);
-    assert!(range < 1e-3 * peak, "height still varies by {range} m");
+    assert!(range < 1e-2 * peak, "height still varies by {range} m");
     // The printed set is the first height less the mean late height.
     let set = r.rows[0][height] - mean(&hs);
     assert!(

@@ -698,8 +698,14 @@ fn case8_still_scene_stays_still_for_ten_thousand_steps() {
 #[test]
 fn failed_step_is_retried_with_half_the_step_and_grows_back() {
     // The plasticity test's large step: h = 3 ms on a yielding disc makes plain Newton
-    // cycle (tests/plasticity.rs), a few halvings make it converge.
-    let (mut s, top) = squeezed_disc(von_mises(0.45, 0.4e6, 0.0), 12.0, settings(2e-5), 0.5);
+    // cycle (tests/plasticity.rs), a few halvings make it converge. Without the ghost
+    // penalty: with it (β = 1) Newton finishes that step in 8 iterations, so there is
+    // nothing to retry.
+    let settings = SolverSettings {
+        ghost_penalty: 0.0,
+        ..settings(2e-5)
+    };
+    let (mut s, top) = squeezed_disc(von_mises(0.45, 0.4e6, 0.0), 12.0, settings, 0.5);
     while s.walls[top].travel < 0.06 * DIAMETER {
         s.step().unwrap();
     }

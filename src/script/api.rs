@@ -70,6 +70,7 @@ const SCENE_KEYS: &[&str] = &[
     "points_per_cell",
     "dt_min",
     "dt_grow_after",
+    "ghost_penalty",
     "gravity",
     "friction",
     "name",
@@ -270,6 +271,7 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
             None => d.dt_min,
         },
         dt_grow_after: usize_or(map, "dt_grow_after", d.dt_grow_after)?,
+        ghost_penalty: f64_or(map, "ghost_penalty", d.ghost_penalty)?,
     };
     s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;

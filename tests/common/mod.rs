@@ -1,6 +1,7 @@
-//! Helpers shared by several test files (`mod common;`).
+//! Helpers shared by several test files (`mod common;`); each file uses some of them.
+#![allow(dead_code)]
 
-use mpmcd::body::Body;
+use mpmcd::body::{Body, Points};
 use mpmcd::implicit::{BodySolver, StepParams};
 use mpmcd::material::Material;
 use mpmcd::math::Vec2;
@@ -60,5 +61,33 @@ impl Lcg {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// A rectangular block w × h (m) of density `density` (kg/m³) with its lower-left corner
+/// at `corner`, 2×2 points per cell and a CCW boundary polyline with markers every quarter cell.
+pub fn block(cell: f64, w: f64, h: f64, corner: Vec2, density: f64) -> Body {
+    let sub = 0.5 * cell;
+    let (nx, ny) = ((w / sub).round() as usize, (h / sub).round() as usize);
+    let vol = w * h / (nx * ny) as f64;
+    let mut points = Points::default();
+    for j in 0..ny {
+        for i in 0..nx {
+            let x = corner + Vec2::new((i as f64 + 0.5) * sub, (j as f64 + 0.5) * sub);
+            points.push(x, Vec2::zeros(), vol, density);
+        }
+    }
+    let q = 0.25 * cell;
+    let (mx, my) = ((w / q).round() as usize, (h / q).round() as usize);
+    let mut surface = Vec::new();
+    surface.extend((0..mx).map(|k| corner + Vec2::new(k as f64 * q, 0.0)));
+    surface.extend((0..my).map(|k| corner + Vec2::new(w, k as f64 * q)));
+    surface.extend((0..mx).map(|k| corner + Vec2::new(w - k as f64 * q, h)));
+    surface.extend((0..my).map(|k| corner + Vec2::new(0.0, h - k as f64 * q)));
+    Body {
+        id: 0,
+        material: 0,
+        points,
+        surface,
     }
 }

@@ -1,0 +1,155 @@
+//! Wall contact against analytic solutions: a block squeezed between frictionless walls,
+//! free at its sides (uniaxial stress) or confined by two more walls (uniaxial strain).
+//! Both states are homogeneous, so the wall force is known exactly; what the test sees is
+//! how well the contact and the boundary of the body carry it at a coarse resolution
+//! (6 cells across, the compaction's) and at large time steps.
+//!
+//! Why these tests exist: without the ghost penalty (`ghost_penalty: 0`) the confined
+//! block carried 57% of the analytic force at 3× the explicit step and its volume fell by
+//! half of what the box lost; the free block 89%. The outer nodes of the body, held by
+//! nothing but the outermost points, receded under their stress, and the boundary
+//! material lost compression that its positions (held by the contacts) said it had.
+
+mod common;
+use common::block;
+
+use mpmcd::material::{LinearElastic, Material};
+use mpmcd::math::Vec2;
+use mpmcd::{Scene, SolverSettings};
+
+/// Paper material: E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³.
+const YOUNG: f64 = 10e6;
+const POISSON: f64 = 0.45;
+const DENSITY: f64 = 1000.0;
+/// Block side (m) and cells across it.
+const SIDE: f64 = 3e-3;
+const CELLS: f64 = 6.0;
+
+struct Squeeze {
+    /// Wall force over the analytic one at the strains checked.
+    ratio: Vec<(f64, f64)>,
+    /// Block area over its initial area, and the analytic value, at the last strain.
+    area: (f64, f64),
+}
+
+/// Squeezes the block to each strain of `at` with the top wall at `speed` (m/s) and a
+/// step of `mult` × cell/c_p; `confined` adds the side walls.
+fn squeeze(confined: bool, mult: f64, speed: f64, ghost: f64, at: &[f64]) -> Squeeze {
+    let cell = SIDE / CELLS;
+    let law = LinearElastic::new(YOUNG, POISSON, DENSITY).unwrap();
+    let c_p = law.p_wave_speed();
+    let settings = SolverSettings {
+        dt: mult * cell / c_p,
+        flip: 0.0,
+        ghost_penalty: ghost,
+        ..Default::default()
+    };
+    let mut s = Scene::new(cell, settings).unwrap();
+    s.add_material(Material::LinearElastic(law.clone()));
+    // Off the grid lines by 0.3 cell, so that no boundary sits on a node line.
+    let c0 = Vec2::new(0.3 * cell, 0.3 * cell);
+    s.add_body(block(cell, SIDE, SIDE, c0, DENSITY)).unwrap();
+    s.add_wall(c0, Vec2::new(0.0, 1.0), 0.0).unwrap();
+    let top = s
+        .add_wall(c0 + Vec2::new(0.0, SIDE), Vec2::new(0.0, -1.0), 0.0)
+        .unwrap();
+    if confined {
+        s.add_wall(c0, Vec2::new(1.0, 0.0), 0.0).unwrap();
+        s.add_wall(c0 + Vec2::new(SIDE, 0.0), Vec2::new(-1.0, 0.0), 0.0)
+            .unwrap();
+    }
+    let (lambda, mu) = (law.lambda(), law.shear());
+    // Uniaxial strain: σyy = (λ + 2μ) εyy; uniaxial (plane-strain) stress: σyy =
+    // E/(1 − ν²) εyy. The small-strain update integrates Δε in the current
+    // configuration, so εyy is the logarithmic strain ln(h0/h).
+    let modulus = if confined {
+        lambda + 2.0 * mu
+    } else {
+        YOUNG / (1.0 - POISSON * POISSON)
+    };
+    let area0 = s.bodies[0].volume();
+    let t_ramp = 0.01 * SIDE / speed;
+    let (mut t, mut k) = (0.0, 0);
+    let mut ratio = Vec::new();
+    let mut area = (0.0, 0.0);
+    while k < at.len() {
+        let f = if t < t_ramp {
+            0.5 - 0.5 * (std::f64::consts::PI * t / t_ramp).cos()
+        } else {
+            1.0
+        };
+        s.walls[top].velocity = Vec2::new(0.0, -speed * f);
+        let r = s.step().unwrap();
+        assert!(r.contact.converged, "NLGS converged");
+        t += r.dt;
+        let eps = s.walls[top].travel / SIDE;
+        if eps >= at[k] {
+            let xs: Vec<f64> = s.bodies[0].surface.iter().map(|x| x.x).collect();
+            let width = xs.iter().cloned().fold(f64::MIN, f64::max)
+                - xs.iter().cloned().fold(f64::MAX, f64::min);
+            let log_strain = -(1.0 - eps).ln();
+            let analytic = modulus * log_strain * width;
+            ratio.push((eps, s.walls[top].normal_force() / analytic));
+            // Uniaxial strain keeps the width, so the area follows the height.
+            area = (s.bodies[0].volume() / area0, 1.0 - eps);
+            k += 1;
+        }
+    }
+    Squeeze { ratio, area }
+}
+
+/// Tolerance on the wall force: the dynamic overstress of the moving wall ρ c_p v is
+/// 1e4 Pa at 0.05 m/s, 0.5% of σyy at ε = 0.05 when confined and 1.5% when free; the
+/// discretisation at 6 cells measured 0–1.3% below the analytic force (3× and 10×). 3%.
+const FORCE_TOL: f64 = 0.03;
+
+#[test]
+fn free_block_carries_the_uniaxial_stress_force() {
+    for mult in [3.0, 10.0] {
+        let r = squeeze(false, mult, 0.05, 1.0, &[0.05, 0.08]);
+        println!("free block, {mult}× cell/c_p: F/F_analytic {:?}", r.ratio);
+        for (eps, q) in &r.ratio {
+            assert!(
+                (q - 1.0).abs() < FORCE_TOL,
+                "{mult}×: ε = {eps:.3}: F/F_analytic = {q:.4}"
+            );
+        }
+    }
+}
+
+#[test]
+fn confined_block_carries_the_uniaxial_strain_force_and_loses_the_box_area() {
+    for mult in [3.0, 10.0] {
+        let r = squeeze(true, mult, 0.05, 1.0, &[0.05, 0.08]);
+        println!(
+            "confined block, {mult}× cell/c_p: F/F_analytic {:?}, area {:.5} (box {:.5})",
+            r.ratio, r.area.0, r.area.1
+        );
+        for (eps, q) in &r.ratio {
+            assert!(
+                (q - 1.0).abs() < FORCE_TOL,
+                "{mult}×: ε = {eps:.3}: F/F_analytic = {q:.4}"
+            );
+        }
+        // The block fills the box: its area falls with the box's. An overlap of the
+        // walls of 0.01 cell per side would leave 0.7% more area; measured 0.06–0.14%.
+        assert!(
+            (r.area.0 / r.area.1 - 1.0).abs() < 5e-3,
+            "{mult}×: area {:.5} of the initial, box {:.5}",
+            r.area.0,
+            r.area.1
+        );
+    }
+}
+
+/// The same benchmark without the ghost penalty fails it by far: the test above can
+/// fail, and the penalty is what makes it pass.
+#[test]
+fn without_the_ghost_penalty_the_confined_block_is_far_too_soft() {
+    let r = squeeze(true, 3.0, 0.05, 0.0, &[0.08]);
+    println!(
+        "confined block without ghost penalty: {:?}, area {:?}",
+        r.ratio, r.area
+    );
+    assert!(r.ratio[0].1 < 0.8, "{:?}", r.ratio);
+}
