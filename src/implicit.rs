@@ -80,9 +80,9 @@ pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
 /// The penalty (a ghost penalty in the sense of Burman 2010, used for MPM by Coombs et
 /// al. 2023, here in finite-difference form) adds ½ γ |Δ³Δu|² for every four
 /// consecutive active nodes along a grid line that include a boundary node, where Δ³
-/// is the third difference (−1, 3, −3, 1) and γ = β (λ + 2μ). Δ³ vanishes on quadratic
+/// is the third difference (−1, 3, −3, 1) and γ = β E/(1 − ν²). Δ³ vanishes on quadratic
 /// fields, so smooth deformation is not resisted; only the free, non-smooth motion of
-/// the outer nodes is. With β = 1 that block carries 99% of the analytic force at 6
+/// the outer nodes is. With β = 3 that block carries 99% of the analytic force at 6
 /// cells, and the compaction's stress changes by under 10% from 3× to 30× at a slow
 /// wall. The penalty acts on the step increment only (the grid is rebuilt every step),
 /// is linear, and keeps the stiffness pattern (lines span four nodes, within the
@@ -460,12 +460,16 @@ impl BodySolver {
         pr
     }
 
-    /// The ghost-penalty lines of the current nodes and γ = β(λ + 2μ) (see
+    /// The ghost-penalty lines of the current nodes and γ = β E/(1 − ν²) (see
     /// [`GHOST_BOUNDARY_MASS_FRACTION`]); none when β = 0.
     fn build_ghost(&mut self, material: &Material, beta: f64) {
         self.ghost_built = true;
         self.ghost_lines.clear();
-        self.ghost_gamma = beta * material.elastic().p_wave_modulus();
+        // γ from the plane-strain modulus E/(1 − ν²), not λ + 2μ: the latter grows
+        // without bound as ν → ½ and then locked the boundary layer (the pressure of
+        // a ν = 0.499 disc turned checkerboard-like, ratio 0.57 against 0.28 at ν = 0.3).
+        let e = material.elastic();
+        self.ghost_gamma = beta * e.young / (1.0 - e.poisson * e.poisson);
         if beta <= 0.0 {
             return;
         }

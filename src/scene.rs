@@ -39,7 +39,7 @@ pub struct SolverSettings {
     /// by ×1.5, up to `dt` again.
     #[serde(default = "default_dt_grow_after")]
     pub dt_grow_after: usize,
-    /// Ghost penalty β (-): the stiffness β(λ + 2μ) that ties a body's boundary nodes to
+    /// Ghost penalty β (-): the stiffness β E/(1 − ν²) that ties a body's boundary nodes to
     /// the smooth extension of its interior (see `implicit::GHOST_BOUNDARY_MASS_FRACTION`);
     /// 0 switches it off.
     #[serde(default = "default_ghost_penalty")]
@@ -50,12 +50,13 @@ fn default_dt_grow_after() -> usize {
     10
 }
 
-/// β = 1: on the block benchmarks of tests/boundary_accuracy.rs (6 cells across) the wall
-/// force is within 1% of the analytic one from β = 1 on (0.1: within 7%), while the
-/// NLGS sweeps per step grow with β (confined block at 3× cell/c_p: 4 without, 16 at
-/// β = 1, 31 at β = 10).
+/// β = 3: on the block benchmarks of tests/boundary_accuracy.rs (ν = 0.45, 6 cells
+/// across) the wall force is within 1.3% of the analytic one from β ≈ 3 on (γ = 3.8
+/// E/(1 − ν²) … 38 E/(1 − ν²): the same to 1%; 0.3: within 7%), while the NLGS sweeps
+/// per step grow with β (confined block at 3× cell/c_p: 4 without, 16 at β = 3, 31 at
+/// β = 30).
 fn default_ghost_penalty() -> f64 {
-    1.0
+    3.0
 }
 
 /// Factor by which a reduced time step grows back after `dt_grow_after` easy steps: slow

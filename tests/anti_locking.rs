@@ -53,7 +53,7 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
-        ghost_penalty: 1.0,
+        ghost_penalty: 3.0,
     };
     // Deviatoric strain raising q by ~0.3σy from q₀ = 0.95σy, a volumetric part and a
     // quadratic term that makes the volumetric strain vary across the disc (so the
@@ -160,7 +160,7 @@ fn rigid_motion_is_stress_free_with_fbar() {
             flip: 1.0,
             kinematics,
             gravity: Vec2::zeros(),
-            ghost_penalty: 1.0,
+            ghost_penalty: 3.0,
         };
         let mut s = solver_for(&body, cell, Volumetric::FBar);
         let t = Vec2::new(1.3e-3, -0.7e-3);
@@ -217,7 +217,7 @@ fn uniform_strain_gives_the_standard_stress_with_fbar() {
             flip: 1.0,
             kinematics,
             gravity: Vec2::zeros(),
-            ghost_penalty: 1.0,
+            ghost_penalty: 3.0,
         };
         let mut out = Vec::new();
         for (mat, vol) in [(&standard, Volumetric::Standard), (&fbar, Volumetric::FBar)] {
@@ -270,9 +270,9 @@ impl mpmcd::wall::WallMotion for Ramp {
 /// The paper's disc (D = 60 mm, 12 cells across) between two frictionless walls, the top
 /// one moving down at 0.5 m/s.
 ///
-/// Finite kinematics runs without the ghost penalty: with it (β = 1) the von Mises disc's
-/// Newton loop, whose finite-kinematics tangent lacks the geometric terms, reached its
-/// cap in some steps (69 retries, 707 steps instead of 186; mean 6 iterations, max 25),
+/// Finite kinematics runs without the ghost penalty: with it (β = 1 of λ + 2μ, about the
+/// default β = 3 of E/(1 − ν²)) the von Mises disc's Newton loop, whose
+/// finite-kinematics tangent lacks the geometric terms, reached its cap in some steps (69 retries, 707 steps instead of 186; mean 6 iterations, max 25),
 /// which is a known open problem of that option, not of the volumetric projection tested
 /// here.
 fn squeeze(material: Material, kinematics: Kinematics) -> (mpmcd::Scene, usize) {
@@ -437,7 +437,7 @@ fn start_pressure_is_cell_averaged() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
-        ghost_penalty: 1.0,
+        ghost_penalty: 3.0,
     };
     let mut s = solver_for(&body, cell, Volumetric::FBar);
     let du = vec![Vec2::zeros(); s.nodes.len()];

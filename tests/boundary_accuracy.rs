@@ -106,7 +106,7 @@ const FORCE_TOL: f64 = 0.03;
 #[test]
 fn free_block_carries_the_uniaxial_stress_force() {
     for mult in [3.0, 10.0] {
-        let r = squeeze(false, mult, 0.05, 1.0, &[0.05, 0.08]);
+        let r = squeeze(false, mult, 0.05, 3.0, &[0.05, 0.08]);
         println!("free block, {mult}× cell/c_p: F/F_analytic {:?}", r.ratio);
         for (eps, q) in &r.ratio {
             assert!(
@@ -120,7 +120,7 @@ fn free_block_carries_the_uniaxial_stress_force() {
 #[test]
 fn confined_block_carries_the_uniaxial_strain_force_and_loses_the_box_area() {
     for mult in [3.0, 10.0] {
-        let r = squeeze(true, mult, 0.05, 1.0, &[0.05, 0.08]);
+        let r = squeeze(true, mult, 0.05, 3.0, &[0.05, 0.08]);
         println!(
             "confined block, {mult}× cell/c_p: F/F_analytic {:?}, area {:.5} (box {:.5})",
             r.ratio, r.area.0, r.area.1

@@ -340,7 +340,7 @@ fn uniform_strain_patch_test() {
                     flip: 1.0,
                     kinematics,
                     gravity: Vec2::zeros(),
-                    ghost_penalty: 1.0,
+                    ghost_penalty: 3.0,
                 };
                 let mut s = BodySolver::default();
                 s.particle_to_grid(&body, cell, Vec2::zeros());
@@ -431,7 +431,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         flip: 1.0,
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
-        ghost_penalty: 1.0,
+        ghost_penalty: 3.0,
     };
     // Deviatoric strain along diag(1, −1) raising q by ~0.3σy (from q₀ = 0.95σy along
     // the same direction), a volumetric part, and a quadratic term that makes the strain
@@ -452,7 +452,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         ("elastic", elastic(), 0.0),
         ("von Mises H = 0", von_mises(sigma_y, 0.0), 0.0),
         ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6), 0.0),
-        ("elastic with ghost penalty β = 1", elastic(), 1.0),
+        ("elastic with ghost penalty β = 3", elastic(), 3.0),
     ];
     let mut k_elastic: Option<Vec<f64>> = None;
     for (name, mat, ghost) in &cases {
@@ -685,7 +685,7 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
                 flip: 1.0,
                 kinematics,
                 gravity: Vec2::zeros(),
-                ghost_penalty: 1.0,
+                ghost_penalty: 3.0,
             };
             let mut s = BodySolver::default();
             for _ in 0..n_steps {

@@ -342,8 +342,13 @@ fn incompressible(poisson: f64, volumetric: Volumetric, checked: bool) -> (f64, 
     )
 }
 
+/// With the F-bar option (tests/anti_locking.rs) and the ghost penalty: pressure
+/// checkerboard ratios 0.30 (ν = 0.49) and 0.35 (0.499) against 0.28 at ν = 0.3, force
+/// ratio F(0.499)/F(0.49) = 1.02, interpenetration 0.020 cell. Without the ghost penalty
+/// the unlocked disc let the boundary markers between contact markers sink 0.126 cell
+/// into the fixed wall (limit 0.1); scaling the penalty with λ + 2μ instead of
+/// E/(1 − ν²) locked the boundary layer at ν = 0.499 (ratio 0.57).
 #[test]
-#[ignore = "fails on interpenetration only: with the F-bar option the ratios pass (0.37 at ν = 0.49, 0.39 at 0.499, ν = 0.3: 0.34; standard strain 1.08, 0.97) and so does the force ratio (1.017), but the softer, unlocked disc lets the boundary markers between contact markers sink 0.126 cell (ν = 0.49) into the fixed wall (limit 0.1; standard strain: 0.019); see case1_figures"]
 fn case1_nearly_incompressible_disc_has_no_checkerboard_or_locking() {
     let fbar = Volumetric::FBar;
     let (ref_ratio, ref_force, _, _) = incompressible(0.3, fbar, true);
@@ -588,7 +593,7 @@ fn packing_fraction(s: &Scene, top: usize, box0: f64, width: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "fails: interpenetration 0.151 cell under a 20 m/s wall (0.142 with body_contact two_way, 0.34 with node-based contact); boundary between contact markers"]
+#[ignore = "fails: interpenetration 0.163 cell under a 20 m/s wall (0.151 before the ghost penalty, 0.142 with body_contact two_way, 0.34 with node-based contact); boundary between contact markers"]
 fn case6_wall_at_20_m_per_s_hits_a_packing() {
     // 6 discs, 4 cells across the mean diameter, h = 5 µs: the wall moves 0.14 cell per
     // step and the discs it hits cross many cells over the 1.5 ms of the run.
@@ -620,7 +625,7 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // 7. Compaction past Φ = 0.97
 
 #[test]
-#[ignore = "fails: interpenetration 0.80 cell toward Φ = 0.99 with one-way body contacts (0.157 with body_contact two_way); energy bounded (node-based contact blew up at step 95)"]
+#[ignore = "fails: interpenetration 0.68 cell toward Φ = 0.99 with one-way body contacts (0.80 before the ghost penalty; 0.157 with body_contact two_way); energy bounded (node-based contact blew up at step 95)"]
 fn case7_compaction_toward_phi_099() {
     let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
     let width = {
@@ -699,7 +704,7 @@ fn case8_still_scene_stays_still_for_ten_thousand_steps() {
 fn failed_step_is_retried_with_half_the_step_and_grows_back() {
     // The plasticity test's large step: h = 3 ms on a yielding disc makes plain Newton
     // cycle (tests/plasticity.rs), a few halvings make it converge. Without the ghost
-    // penalty: with it (β = 1) Newton finishes that step in 8 iterations, so there is
+    // penalty: with it (the default) Newton finishes that step in 8 iterations, so there is
     // nothing to retry.
     let settings = SolverSettings {
         ghost_penalty: 0.0,
