@@ -592,8 +592,10 @@ fn packing_fraction(s: &Scene, top: usize, box0: f64, width: f64) -> f64 {
     mpmcd::measure::particle_volume(s) / (box0 - width * s.walls[top].travel)
 }
 
+/// Interpenetration 0.066 cell with body contacts every half cell; at one per cell it was
+/// 0.163 (the larger body's boundary sagging between the smaller one's contacts), 0.34
+/// with node-based contact.
 #[test]
-#[ignore = "fails: interpenetration 0.163 cell under a 20 m/s wall (0.151 before the ghost penalty, 0.142 with body_contact two_way, 0.34 with node-based contact); boundary between contact markers"]
 fn case6_wall_at_20_m_per_s_hits_a_packing() {
     // 6 discs, 4 cells across the mean diameter, h = 5 µs: the wall moves 0.14 cell per
     // step and the discs it hits cross many cells over the 1.5 ms of the run.
@@ -624,8 +626,9 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // ---------------------------------------------------------------------------------------
 // 7. Compaction past Φ = 0.97
 
+/// Energy bounded (node-based contact blew up at step 95).
 #[test]
-#[ignore = "fails: interpenetration 0.68 cell toward Φ = 0.99 with one-way body contacts (0.80 before the ghost penalty; 0.157 with body_contact two_way); energy bounded (node-based contact blew up at step 95)"]
+#[ignore = "fails: interpenetration 0.122 cell toward Φ = 0.99, the boundary sagging into the walls between wall contacts one cell apart (body contacts half a cell apart: body–body sag 0.68 → under 0.1 cell). Wall contacts half a cell apart too give 0.095, but then NLGS stalls on resting contacts (disc column, wall balance 1.02%)"]
 fn case7_compaction_toward_phi_099() {
     let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
     let width = {

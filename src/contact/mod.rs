@@ -1,7 +1,8 @@
 //! Contact Dynamics between bodies and with rigid walls (DESIGN step 3).
 //!
 //! Candidate contacts are the bodies' boundary markers (one in
-//! [`detect::MARKERS_PER_CONTACT`], about one per cell): a marker of body `b` near the
+//! [`detect::MARKERS_PER_CONTACT`], about one per cell, against walls; one in
+//! [`detect::BODY_MARKERS_PER_CONTACT`], two per cell, against bodies): a marker of body `b` near the
 //! boundary polyline of another body `a`, or near a wall. The gap is the signed distance
 //! of the marker to the partner's boundary, so contact starts when the boundaries touch.
 //! The marker's velocity is interpolated from its body's grid with the same renormalised
