@@ -197,7 +197,7 @@ fn main() -> mpmcd::Result<()> {
                 dc = dc.max(depth(
                     small,
                     large,
-                    mpmcd::contact::detect::BODY_MARKERS_PER_CONTACT,
+                    mpmcd::contact::detect::MARKERS_PER_CONTACT,
                 ));
             }
         }

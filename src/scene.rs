@@ -169,6 +169,13 @@ impl SolverSettings {
             None,
             "cells",
         )?;
+        if !(1..=8).contains(&self.contact.body_marker_spacing) {
+            return Err(Error::range(
+                "body_contact_spacing",
+                self.contact.body_marker_spacing as f64 * 0.25,
+                "allowed 0.25 to 2 cells in steps of 0.25",
+            ));
+        }
         if self.points_per_cell == 0 || self.points_per_cell > 8 {
             return Err(Error::range(
                 "points_per_cell",

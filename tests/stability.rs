@@ -592,14 +592,18 @@ fn packing_fraction(s: &Scene, top: usize, box0: f64, width: f64) -> f64 {
     mpmcd::measure::particle_volume(s) / (box0 - width * s.walls[top].travel)
 }
 
-/// Interpenetration 0.066 cell with body contacts every half cell; at one per cell it was
-/// 0.163 (the larger body's boundary sagging between the smaller one's contacts), 0.34
-/// with node-based contact.
+/// Interpenetration 0.066 cell with body contacts every half cell (the option
+/// `body_contact_spacing: 0.5`); at the default one per cell it is 0.163 (the larger
+/// body's boundary sagging between the smaller one's contacts), 0.34 with node-based
+/// contact.
 #[test]
 fn case6_wall_at_20_m_per_s_hits_a_packing() {
     // 6 discs, 4 cells across the mean diameter, h = 5 µs: the wall moves 0.14 cell per
     // step and the discs it hits cross many cells over the 1.5 ms of the run.
     let (mut s, top, area) = boxed_packing(6, 0.6, 4.0, 5e-6);
+    // Body contacts every half cell (`body_contact_spacing: 0.5`): at one per cell the
+    // larger body's boundary sags 0.163 cell into the smaller one between two contacts.
+    s.settings.contact.body_marker_spacing = 2;
     s.walls[top].velocity = Vec2::new(0.0, -20.0);
     let cell = s.grid.cell;
     let height = s.walls[top].point.y - s.walls[0].point.y;
@@ -628,7 +632,7 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 
 /// Energy bounded (node-based contact blew up at step 95).
 #[test]
-#[ignore = "fails: interpenetration 0.122 cell toward Φ = 0.99, the boundary sagging into the walls between wall contacts one cell apart (body contacts half a cell apart: body–body sag 0.68 → under 0.1 cell). Wall contacts half a cell apart too give 0.095, but then NLGS stalls on resting contacts (disc column, wall balance 1.02%)"]
+#[ignore = "fails: interpenetration 0.68 cell toward Φ = 0.99 with body contacts one cell apart (the larger body sags between the smaller one's contacts), 0.122 with body_contact_spacing 0.5 (then the sag into the walls between wall contacts one cell apart; wall contacts half a cell apart too give 0.095 but stall Gauss–Seidel on resting contacts)"]
 fn case7_compaction_toward_phi_099() {
     let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
     let width = {

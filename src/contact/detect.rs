@@ -2,8 +2,8 @@
 //!
 //! Every contact marker of a body (one boundary marker in [`MARKERS_PER_CONTACT`]) is a
 //! candidate against each wall: its gap is its signed distance to the wall plane. In a
-//! pair of bodies, the markers (one in [`BODY_MARKERS_PER_CONTACT`]) of the smaller body
-//! (and, with `BodyPairing::TwoWay`, those
+//! pair of bodies, the markers (one in `ContactSettings::body_marker_spacing`) of the
+//! smaller body (and, with `BodyPairing::TwoWay`, those
 //! of the larger one too) are candidates against the partner's boundary polyline: the gap
 //! is the signed distance to it, with the partner's outward normal at the nearest point
 //! (see [`body_contacts`]). Contact therefore starts when the boundaries touch, and the
@@ -169,7 +169,7 @@ fn markers_on_boundary(
     let (lo, hi) = bodies[ia].bounds();
     let (lo, hi) = (lo.add_scalar(-search), hi.add_scalar(search));
     let surface = &bodies[ib].surface;
-    for marker in contact_markers(surface.len(), BODY_MARKERS_PER_CONTACT) {
+    for marker in contact_markers(surface.len(), settings.body_marker_spacing) {
         let x = &surface[marker];
         if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
             continue;
@@ -227,6 +227,14 @@ fn markers_on_boundary(
 /// off, from the same state at Φ = 0.9) σ(0.95) is 0.80 MPa at 10× cell/c_p both ways,
 /// against 1.06 MPa at 1×. (The earlier claim that two way held to 6% up to 10× came
 /// from those retries: its "10×" run took 278 steps, not 83.)
+///
+/// Body contacts every half cell (`body_marker_spacing` = 2 instead of 4): between two
+/// contact markers of the smaller body the larger body's boundary, free there, sags into
+/// it. At one contact per cell the deepest interpenetration reached 0.16 cell under a
+/// 20 m/s wall (stability case 6); at two per cell 0.066. But on coarse bodies the denser
+/// contacts over-constrain the boundary: the 30-disc compaction's σ(Φ = 0.95) rose by 6%
+/// at 6 cells and 21% at 4 (none at 12), away from the 12-cell reference, with 80 NLGS
+/// sweeps per step instead of 45 and 20% more run time; so one per cell stays the default.
 pub fn body_contacts(
     bodies: &[Body],
     solvers: &[BodySolver],
@@ -277,20 +285,6 @@ pub fn body_contacts(
 /// a few hundredths of a cell where the boundary bends most (0.065 cell at the edge of the
 /// flattened contact of that disc at ε = 0.17).
 pub const MARKERS_PER_CONTACT: usize = 4;
-
-/// One boundary marker in this many carries a body–body contact: half a cell apart,
-/// twice as dense as against walls.
-///
-/// Why: between two contact markers of the smaller body, the larger body's boundary
-/// (free there) sags into it. At one contact per cell the deepest interpenetration
-/// reached 0.16 cell under a 20 m/s wall and 0.68 cell at Φ = 0.99 (stability cases 6
-/// and 7); at two per cell 0.066 and 0.12 cell, the latter now set by the sag into the
-/// walls. Walls keep one contact per cell: at two, Gauss–Seidel stalled on resting
-/// contacts (a disc column on a wall; the wall forces of a quasi-statically squeezed disc
-/// out of balance by 1.02%). The price on the 30-disc compaction (6 cells): NLGS sweeps
-/// 45 → 80 per step and about 30% more time per step (twice the Delassus columns);
-/// σ(Φ = 0.95) rises by 6%, the overlap that inflated Φ being smaller.
-pub const BODY_MARKERS_PER_CONTACT: usize = 2;
 
 /// Indices of the contact markers of a boundary of `n` markers, one in `every`.
 fn contact_markers(n: usize, every: usize) -> impl Iterator<Item = usize> {

@@ -1,8 +1,8 @@
 //! Contact Dynamics between bodies and with rigid walls (DESIGN step 3).
 //!
 //! Candidate contacts are the bodies' boundary markers (one in
-//! [`detect::MARKERS_PER_CONTACT`], about one per cell, against walls; one in
-//! [`detect::BODY_MARKERS_PER_CONTACT`], two per cell, against bodies): a marker of body `b` near the
+//! [`detect::MARKERS_PER_CONTACT`], about one per cell; between bodies optionally denser,
+//! `ContactSettings::body_marker_spacing`): a marker of body `b` near the
 //! boundary polyline of another body `a`, or near a wall. The gap is the signed distance
 //! of the marker to the partner's boundary, so contact starts when the boundaries touch.
 //! The marker's velocity is interpolated from its body's grid with the same renormalised
@@ -103,6 +103,15 @@ pub struct ContactSettings {
     /// Which boundary markers carry the contacts of a body pair (see [`BodyPairing`]).
     #[serde(default)]
     pub pairing: BodyPairing,
+    /// Spacing of the body–body contact markers, in boundary markers (a quarter cell
+    /// each): 4 = one contact per cell (the default), 2 = every half cell (scene key
+    /// `body_contact_spacing`, in cells). See `detect::body_contacts`.
+    #[serde(default = "default_body_marker_spacing")]
+    pub body_marker_spacing: usize,
+}
+
+fn default_body_marker_spacing() -> usize {
+    detect::MARKERS_PER_CONTACT
 }
 
 /// Which markers carry the contacts between two bodies (scene key `body_contact`; see
@@ -148,6 +157,7 @@ impl Default for ContactSettings {
             gap_cells: 0.1,
             slop_cells: default_slop_cells(),
             pairing: BodyPairing::default(),
+            body_marker_spacing: default_body_marker_spacing(),
         }
     }
 }

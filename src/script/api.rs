@@ -67,6 +67,7 @@ const SCENE_KEYS: &[&str] = &[
     "contact_relaxation",
     "contact_slop",
     "body_contact",
+    "body_contact_spacing",
     "points_per_cell",
     "dt_min",
     "dt_grow_after",
@@ -277,6 +278,17 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
     s.contact.relaxation = f64_or(map, "contact_relaxation", d.contact.relaxation)?;
     s.contact.slop_cells = f64_or(map, "contact_slop", d.contact.slop_cells)?;
+    if map.contains_key("body_contact_spacing") {
+        // Markers lie a quarter cell apart: the spacing must be a whole number of them.
+        let cells = f64_or(map, "body_contact_spacing", 1.0)?;
+        let markers = (4.0 * cells).round();
+        if !(1.0..=8.0).contains(&markers) || (4.0 * cells - markers).abs() > 1e-9 {
+            return err(format!(
+                "`body_contact_spacing` must be 0.25, 0.5, … or 2 cells (a whole number of quarter cells), got {cells}"
+            ));
+        }
+        s.contact.body_marker_spacing = markers as usize;
+    }
     if let Some(v) = map.get("body_contact") {
         let name = v.clone().into_string().ok();
         s.contact.pairing = match name.as_deref().and_then(BodyPairing::parse) {
