@@ -563,3 +563,22 @@ fn plan_mode_prints_the_plan_at_the_first_output() {
     assert!(c.stdout().contains("material points"), "{}", c.stdout());
     assert!(!c.out.exists(), "--plan writes nothing");
 }
+
+#[test]
+fn body_contact_spacing_must_be_whole_quarter_cells() {
+    for bad in ["0.3", "0.0", "3.0"] {
+        run_text(
+            &format!("let s = scene(#{{ cell: 0.01, dt: 1e-5, body_contact_spacing: {bad} }});"),
+            &[],
+        )
+        .expect(
+            2,
+            &["case.rhai:1:9: `body_contact_spacing` must be 0.25, 0.5, … or 2 cells"],
+        );
+    }
+    run_text(
+        "let s = scene(#{ cell: 0.01, dt: 1e-5, body_contact_spacing: 0.5 });",
+        &[],
+    )
+    .expect(0, &[]);
+}
