@@ -600,7 +600,6 @@ impl BodySolver {
             }
         }
         if !self.ghost_lines.is_empty() {
-            let du = self.increment(v, p);
             self.add_ghost_force(&du, &mut f);
         }
         self.momentum_residual(v, &f, p)
@@ -727,7 +726,6 @@ impl BodySolver {
         pr.jbar = jbar;
         self.fbar = Some(pr);
         if !self.ghost_lines.is_empty() {
-            let du = self.increment(v, p);
             self.add_ghost_force(&du, &mut f);
         }
         self.momentum_residual(v, &f, p)
