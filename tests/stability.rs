@@ -171,10 +171,11 @@ fn assert_converged(r: &StepReport, step: u64, floor_dt: f64, what: &str) {
     );
 }
 
-/// Interpenetration tolerated: 0.1 cell (the issue's bound). The node-based contact keeps
-/// the boundaries within `contact_slop` (0.001 cell) of touching at the nodes; between
-/// nodes the boundary polylines may cross by the curvature sag of a cell-long chord
-/// (≈ cell²/(8R), under 0.01 cell for R ≥ 12 cells), far below 0.1 cell.
+/// Interpenetration tolerated: 0.1 cell (the issue's bound). The contacts keep their
+/// markers within `contact_slop` (0.001 cell) of the partner's boundary; between two
+/// contact markers a boundary follows its body's spline and may sink into the partner by
+/// a few hundredths of a cell where it bends most (see `detect::MARKERS_PER_CONTACT`),
+/// more in very dense packings (case 7).
 const MAX_PENETRATION_CELLS: f64 = 0.1;
 
 /// Bound on E/(E0 + W_in) during a run (a blow-up detector; the strict bound is checked
@@ -630,11 +631,31 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // ---------------------------------------------------------------------------------------
 // 7. Compaction past Φ = 0.97
 
-/// Energy bounded (node-based contact blew up at step 95).
+/// Energy bounded (node-based contact blew up at step 95), interpenetration 0.058 cell.
+///
+/// At 6 cells across the mean diameter (the smallest disc 4.3 cells: at 4 across the mean
+/// it would be 2.9, below the scene check's `MIN_CELLS_ACROSS`) and with body contacts
+/// every half cell (`body_contact_spacing: 0.5`, the setting docs/scripting.md gives for
+/// packings past Φ ≈ 0.97). Measured deepest interpenetration toward Φ = 0.99:
+///
+/// | cells across ⟨d⟩ | contacts 1 per cell | 2 per cell |
+/// |---|---|---|
+/// | 4 | 0.68 | 0.122 |
+/// | 6 | 0.159 | 0.058 |
+/// | 8 | 0.167 | 0.053 |
+///
+/// At one contact per cell the deepest point is a boundary marker of the smaller disc
+/// between two of its own contact markers, bulging into the larger one as the last voids
+/// close; the bulge is a fraction of the strain, so it does not shrink (in cells) with the
+/// resolution. Adding such markers as contacts only once they overlap (0.03–0.05 cell) did
+/// not help: 0.15–0.18 cell at 6 cells, and at 0.02 cell the push-out of the initial
+/// overlaps pumped energy (blow-up at step 7).
 #[test]
-#[ignore = "fails: interpenetration 0.68 cell toward Φ = 0.99 with body contacts one cell apart (the larger body sags between the smaller one's contacts), 0.122 with body_contact_spacing 0.5 (then the sag into the walls between wall contacts one cell apart; wall contacts half a cell apart too give 0.095 but stall Gauss–Seidel on resting contacts)"]
 fn case7_compaction_toward_phi_099() {
-    let (mut s, top, box0) = boxed_packing(8, 0.9, 4.0, 1e-5);
+    let cells = 6.0;
+    // dt = 1e-5 s at 4 cells, scaled with the cell: the same multiple of cell/c_p.
+    let (mut s, top, box0) = boxed_packing(8, 0.9, cells, 1e-5 * 4.0 / cells);
+    s.settings.contact.body_marker_spacing = 2;
     let width = {
         let w = &s.walls;
         (w[3].point.x - w[2].point.x).abs()
@@ -654,7 +675,7 @@ fn case7_compaction_toward_phi_099() {
          penetration {pen:.3} cell, σ = {:.3e} Pa",
         s.walls[0].normal_force() / width
     );
-    assert!(phi >= 0.97, "compaction stopped at Φ = {phi}");
+    assert!(phi >= target, "compaction stopped at Φ = {phi}");
 }
 
 // ---------------------------------------------------------------------------------------
