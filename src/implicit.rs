@@ -179,6 +179,10 @@ pub struct BodySolver {
     /// Trial material state at the current iterate.
     pub trial: Vec<MaterialState>,
     tangents: Vec<Mat3>,
+    /// Finite kinematics: per point, the symmetric part of the exact ∂σ/∂(∇Δu) minus
+    /// what `tangents` already assembles (see [`finite_tangent_correction`]); empty for
+    /// small kinematics.
+    finite_correction: Vec<[f64; 16]>,
     grad_du: Vec<Mat2>,
     // Iteration matrix in CSC (full symmetric pattern; only the lower side is read).
     colptr: Vec<usize>,
@@ -560,6 +564,12 @@ impl BodySolver {
         let np = body.points.len();
         self.trial.resize(np, MaterialState::default());
         self.tangents.resize(np, Mat3::zeros());
+        // The correction is assembled for the standard volumetric strain only: with the
+        // projection its local part would need B̄ in all four components of ∇Δu.
+        match (p.kinematics, self.fbar.is_some()) {
+            (Kinematics::Finite, false) => self.finite_correction.resize(np, [0.0; 16]),
+            _ => self.finite_correction.clear(),
+        }
         self.grad_du.resize(np, Mat2::zeros());
         if !self.ghost_built {
             self.build_ghost(material, p.ghost_penalty);
@@ -576,17 +586,18 @@ impl BodySolver {
             let gd = self.point_gradient(q, &du);
             self.grad_du[q] = gd;
             let old = pts.state[q];
-            let (start, de) = match p.kinematics {
-                Kinematics::Small => (old, Sym::sym_of(&gd)),
-                Kinematics::Finite => {
-                    let fm = Mat2::identity() + gd;
-                    let r = polar_rotation(&fm);
-                    let rotated = old.rotated(&r);
-                    (rotated, hencky_increment(&fm))
-                }
-            };
             let mut new = MaterialState::default();
-            self.tangents[q] = material.update(&start, &de, &mut new);
+            match p.kinematics {
+                Kinematics::Small => {
+                    self.tangents[q] = material.update(&old, &Sym::sym_of(&gd), &mut new);
+                }
+                Kinematics::Finite => {
+                    let d = finite_update(material, &old, &gd, None, 0.0, &mut new);
+                    self.tangents[q] = d;
+                    self.finite_correction[q] =
+                        finite_tangent_correction(material, &old, &gd, &new.stress, &d);
+                }
+            }
             self.trial[q] = new;
             let sig = new.stress;
             let vol = pts.volume[q];
@@ -667,18 +678,6 @@ impl BodySolver {
             let st = &self.stencils[q];
             let gd = self.grad_du[q];
             let old = pts.state[q];
-            let (start, mut de, shift) = match p.kinematics {
-                Kinematics::Small => (old, Sym::sym_of(&gd), 0.5 * (mean[q] - a[q])),
-                Kinematics::Finite => {
-                    let fm = Mat2::identity() + gd;
-                    let r = polar_rotation(&fm);
-                    let rotated = old.rotated(&r);
-                    // A J or J̄ ≤ 0 gives NaN, which the step's guards catch (retry).
-                    (rotated, hencky_increment(&fm), 0.5 * (mean[q] / j[q]).ln())
-                }
-            };
-            de.xx += shift;
-            de.yy += shift;
             // The start state's pressure is its projection too: the pressure is then
             // the projection of the total volume change, not a sum of projected
             // increments (Coombs et al. average the total J). Without this, a point
@@ -686,13 +685,24 @@ impl BodySolver {
             // moving wall became noisy. Only tr σ changes (J2 flow ignores it), the shift
             // does not depend on Δu (the tangent is unchanged), and the force at n is
             // unchanged (the projection of the in-plane mean is the same).
-            let mut start = start;
             let dp = pr.pressure_shift[q];
-            start.stress.xx += dp;
-            start.stress.yy += dp;
-            start.stress.zz += dp;
             let mut new = MaterialState::default();
-            self.tangents[q] = material.update(&start, &de, &mut new);
+            self.tangents[q] = match p.kinematics {
+                Kinematics::Small => {
+                    let mut de = Sym::sym_of(&gd);
+                    let shift = 0.5 * (mean[q] - a[q]);
+                    de.xx += shift;
+                    de.yy += shift;
+                    let mut start = old;
+                    start.stress.xx += dp;
+                    start.stress.yy += dp;
+                    start.stress.zz += dp;
+                    material.update(&start, &de, &mut new)
+                }
+                Kinematics::Finite => {
+                    finite_update(material, &old, &gd, Some(mean[q]), dp, &mut new)
+                }
+            };
             self.trial[q] = new;
             let sig = new.stress;
             let s_own = 0.5 * (sig.xx + sig.yy);
@@ -823,6 +833,9 @@ impl BodySolver {
         if !self.ghost_lines.is_empty() {
             self.assemble_ghost(c, reach);
         }
+        if !self.finite_correction.is_empty() {
+            self.assemble_finite_correction(body, c, reach);
+        }
         if self.fbar.is_some() {
             self.assemble_fbar(body, c);
             return;
@@ -875,13 +888,69 @@ impl BodySolver {
         }
     }
 
+    /// Finite kinematics: c·Σ_q V_q g_I,b C_q[(a,b),(c,d)] g_J,d into K_IJ[a][c], with
+    /// C_q the point's [`finite_tangent_correction`] over its own stencil.
+    fn assemble_finite_correction(&mut self, body: &Body, c: f64, reach: i64) {
+        let w = (2 * reach + 1) as usize;
+        for q in 0..body.points.len() {
+            let st = &self.stencils[q];
+            let sl = &self.slots[q];
+            let cq = &self.finite_correction[q];
+            let scale = c * body.points.volume[q];
+            // C·g_J for each stencil node J: cg[l][2a + b][c] = Σ_d C[(a,b),(c,d)] g_J,d.
+            let mut cg = [[[0.0f64; 2]; 4]; 16];
+            for l in 0..16 {
+                if sl[l] == NO_SLOT {
+                    continue;
+                }
+                let g = st.g[l];
+                for r in 0..4 {
+                    for cc in 0..2 {
+                        cg[l][r][cc] =
+                            scale * (cq[4 * r + 2 * cc] * g.x + cq[4 * r + 2 * cc + 1] * g.y);
+                    }
+                }
+            }
+            for l in 0..16 {
+                let sj = sl[l];
+                if sj == NO_SLOT {
+                    continue;
+                }
+                let sj = sj as usize;
+                let (lx, ly) = ((l % 4) as i64, (l / 4) as i64);
+                for k in 0..16 {
+                    if sl[k] == NO_SLOT {
+                        continue;
+                    }
+                    let g = st.g[k];
+                    let off =
+                        ((k / 4) as i64 - ly + reach) * w as i64 + ((k % 4) as i64 - lx + reach);
+                    let r = self.rank[sj * w * w + off as usize] as usize;
+                    let e = &cg[l];
+                    // K_IJ[a][c] = Σ_b g_I,b (C g_J)[(a,b)][c].
+                    let kxx = g.x * e[0][0] + g.y * e[1][0];
+                    let kxy = g.x * e[0][1] + g.y * e[1][1];
+                    let kyx = g.x * e[2][0] + g.y * e[3][0];
+                    let kyy = g.x * e[2][1] + g.y * e[3][1];
+                    let c0 = self.colptr[2 * sj] + 2 * r;
+                    let c1 = self.colptr[2 * sj + 1] + 2 * r;
+                    self.values[c0] += kxx;
+                    self.values[c0 + 1] += kyx;
+                    self.values[c1] += kxy;
+                    self.values[c1 + 1] += kyy;
+                }
+            }
+        }
+    }
+
     /// Stiffness part c·Σ V B̄ᵀ D B̄ with the projected volumetric row (see
     /// [`residual_fbar`](Self::residual_fbar)), B̄ over the BBAR × BBAR nodes of the
     /// point's block (for cells: its own stencil), b̄_p = Σ_I N̂_I(x_p) β_I. For node J with e = ½(b̄_J − ∇N_J) the
     /// columns (x, y) of B̄_J are ([gx + ex, ex, gy], [ey, gy + ey, gx]). With the
     /// material's consistent D this is the exact Jacobian for small kinematics (Δε̄ is
-    /// linear in Δu); for finite kinematics it drops the geometric terms, as the standard
-    /// path does.
+    /// linear in Δu); for finite kinematics it drops the derivatives of the rotation and
+    /// the logarithm (the standard path adds their symmetric part, see
+    /// [`finite_tangent_correction`]).
     fn assemble_fbar(&mut self, body: &Body, c: f64) {
         let pr = self.fbar.as_ref().expect("projection");
         let reach = FBAR_REACH;
@@ -1085,4 +1154,88 @@ impl BodySolver {
             }
         }
     }
+}
+
+/// Finite-kinematics stress update of one point for the step's displacement gradient
+/// G = ∇Δu: the start state rotated by the rotation R of F = I + G, then the material
+/// update with the Hencky increment ln V. With the projection, `jbar` = J̄ adds
+/// ½ ln(J̄/J) I₂ to it (F̄ = (J̄/J)^{1/2} F) and `dp` shifts the start pressure (see
+/// `residual_fbar`). Returns the material tangent ∂σ/∂(ln V). A J or J̄ ≤ 0 gives NaN,
+/// which the step's guards catch (retry).
+fn finite_update(
+    material: &Material,
+    old: &MaterialState,
+    gd: &Mat2,
+    jbar: Option<f64>,
+    dp: f64,
+    new: &mut MaterialState,
+) -> Mat3 {
+    let fm = Mat2::identity() + gd;
+    let mut start = old.rotated(&polar_rotation(&fm));
+    let mut de = hencky_increment(&fm);
+    if let Some(jb) = jbar {
+        let shift = 0.5 * (jb / fm.determinant()).ln();
+        de.xx += shift;
+        de.yy += shift;
+    }
+    start.stress.xx += dp;
+    start.stress.yy += dp;
+    start.stress.zz += dp;
+    material.update(&start, &de, new)
+}
+
+/// Step of the forward differences of [`finite_tangent_correction`] in ∇Δu (-): the
+/// truncation error is ~1e-7 of the tangent, the round-off ~1e-16 |σ| / 1e-7, far below.
+const FINITE_TANGENT_STEP: f64 = 1e-7;
+
+/// Voigt index (xx, yy, xy) of the stress component σ_ab, a, b ∈ {0, 1}.
+fn voigt(a: usize, b: usize) -> usize {
+    if a == b {
+        a
+    } else {
+        2
+    }
+}
+
+fn sym_component(s: &Sym, v: usize) -> f64 {
+    [s.xx, s.yy, s.xy][v]
+}
+
+/// What the finite-kinematics tangent adds to D acting on sym ∇Δu: with A the exact
+/// A[(a,b),(c,d)] = ∂σ_ab/∂G_cd of [`finite_update`] (by forward differences, four
+/// extra updates of the point), the symmetric part of A minus D's own part
+/// D[v(ab)][v(cd)], indexed 2a + b, 2c + d. A contains the derivatives of the
+/// start-state rotation and of the logarithm, which D alone drops. Only the symmetric
+/// part is kept: the iteration matrix must stay symmetric for its Cholesky factorisation
+/// and the Delassus operator. The skew rest (the rotated pre-stress, ~|σ|/E of K, and
+/// the step's rotation in the derivative of ln V) is left to the Newton iterations, and
+/// it is what keeps their convergence linear: on the yielding disc of
+/// tests/anti_locking.rs 6.5 iterations per step instead of 7 without the correction
+/// (1.7 with small kinematics, whose tangent is exact).
+fn finite_tangent_correction(
+    material: &Material,
+    old: &MaterialState,
+    gd: &Mat2,
+    sigma: &Sym,
+    d: &Mat3,
+) -> [f64; 16] {
+    let mut a = [[0.0f64; 4]; 4];
+    let mut tmp = MaterialState::default();
+    for k in 0..4 {
+        let mut g = *gd;
+        g[(k / 2, k % 2)] += FINITE_TANGENT_STEP;
+        finite_update(material, old, &g, None, 0.0, &mut tmp);
+        for (row, ar) in a.iter_mut().enumerate() {
+            let v = voigt(row / 2, row % 2);
+            ar[k] = (sym_component(&tmp.stress, v) - sym_component(sigma, v)) / FINITE_TANGENT_STEP;
+        }
+    }
+    let mut c = [0.0f64; 16];
+    for r in 0..4 {
+        for k in 0..4 {
+            let own = d[(voigt(r / 2, r % 2), voigt(k / 2, k % 2))];
+            c[4 * r + k] = 0.5 * (a[r][k] + a[k][r]) - own;
+        }
+    }
+    c
 }

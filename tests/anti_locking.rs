@@ -270,11 +270,13 @@ impl mpmcd::wall::WallMotion for Ramp {
 /// The paper's disc (D = 60 mm, 12 cells across) between two frictionless walls, the top
 /// one moving down at 0.5 m/s.
 ///
-/// Finite kinematics runs without the ghost penalty: with it (β = 1 of λ + 2μ, about the
-/// default β = 3 of E/(1 − ν²)) the von Mises disc's Newton loop, whose
-/// finite-kinematics tangent lacks the geometric terms, reached its cap in some steps (69 retries, 707 steps instead of 186; mean 6 iterations, max 25),
-/// which is a known open problem of that option, not of the volumetric projection tested
-/// here.
+/// Finite kinematics runs without the ghost penalty. With it (β = 3) the von Mises disc's
+/// Newton loop reaches its cap in some steps and they are retried (570 steps instead of
+/// 186 with the standard strain, 704 with F-bar): the residual falls to ~2e-8 in two
+/// iterations and then only by ×0.92 per iteration, just above the tolerance 1e-8. The
+/// finite-kinematics matrix is the symmetric part of the Jacobian (engine_core), so what
+/// is left is a slow mode of the skew part (the rotated pre-stress). A known open problem
+/// of that option, not of the volumetric projection tested here.
 fn squeeze(material: Material, kinematics: Kinematics) -> (mpmcd::Scene, usize) {
     let d = 0.06;
     let cell = d / 12.0;
@@ -348,8 +350,9 @@ fn plan_and_newton_iterations_with_fbar() {
             means.push(mean);
         }
         // Small kinematics: both tangents are exact, so F-bar converges like the standard
-        // strain (measured 1.9 vs 1.8 per step); finite kinematics: both drop the
-        // geometric terms and need more (about 7 per step), F-bar no more than standard.
+        // strain (measured 1.74 and 1.74 per step); finite kinematics: the matrix keeps
+        // only the symmetric part of the Jacobian (with F-bar not even all of that), so
+        // both need more (6.5 and 6.6 per step), F-bar no more than standard.
         // 25 % + 0.5 iteration leaves room for the different contact history.
         assert!(
             means[1] <= 1.25 * means[0] + 0.5,

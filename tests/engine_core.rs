@@ -4,7 +4,7 @@
 //! is an output of the code itself.
 
 mod common;
-use common::{tangent_fd_error, Lcg};
+use common::{assembled_stiffness, fd_stiffness, tangent_fd_error, Lcg};
 use mpmcd::body::{Body, Points};
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, MaterialState, VonMises};
@@ -524,6 +524,80 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         println!("{name}: ndof {n}, FD vs M̂ max error {err:.2e} of max θ²h²K (tol 1e-6)");
         // FD error budget above: ~1e-10; a wrong factor anywhere in K is O(1e-2) or more.
         assert!(err < 1e-6, "{name}: FD error {err:e}");
+    }
+}
+
+/// Finite kinematics: the assembled matrix is the symmetric part of the exact Jacobian.
+/// The residual rotates the pre-stress with the step's rotation and takes the Hencky
+/// increment, whose derivatives the material tangent D alone misses; the iteration
+/// matrix keeps their symmetric part (it must stay symmetric for Cholesky and the
+/// Delassus operator); the skew rest is of order |σ|/E and of the step's rotation.
+#[test]
+fn finite_kinematics_matrix_is_the_symmetric_part_of_the_jacobian() {
+    let cell = 3e-3;
+    let center = Vec2::new(0.0305, 0.0297);
+    let radius = 0.012;
+    let sigma_y = 0.4e6;
+    let body0 = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
+    let mut rng = Lcg(7);
+    let mu = elastic_law().shear();
+    let p = StepParams {
+        dt: 3e-4,
+        theta: 0.5,
+        flip: 1.0,
+        kinematics: Kinematics::Finite,
+        gravity: Vec2::zeros(),
+        ghost_penalty: 0.0,
+    };
+    // A rotation of 0.1 rad with a stretch that raises q by ~0.3σy from the pre-stress
+    // q₀ = 0.95σy, plus a quadratic part (as in the small-kinematics test above).
+    let e = 0.3 * sigma_y / (2.0 * 3f64.sqrt() * mu);
+    let (sn, cs) = 0.1f64.sin_cos();
+    let l =
+        Mat2::new(cs - 1.0, -sn, sn, cs - 1.0) + Mat2::new(e + 2e-4, 0.2 * e, 0.1 * e, -e + 2e-4);
+    let b = 0.3 * e;
+    let field = |x: Vec2| {
+        let d = x - center;
+        l * d + Vec2::new(b * d.x * d.x / (2.0 * radius), b * d.x * d.y / radius)
+    };
+    let a0 = 0.95 * sigma_y / 3f64.sqrt();
+    for (name, mat) in [
+        ("elastic", elastic()),
+        ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6)),
+    ] {
+        let mut body = body0.clone();
+        for q in 0..body.points.len() {
+            body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
+            body.points.state[q].stress = Sym::new(a0 - 1e5, -a0 - 1e5, 0.3 * a0, -1e5);
+        }
+        let mut s = BodySolver::default();
+        s.particle_to_grid(&body, cell, Vec2::zeros());
+        let du: Vec<Vec2> = s.nodes.iter().map(|n| field(node_x(*n, cell))).collect();
+        let v = velocity_for_increment(&s, &du, &p);
+        let a = assembled_stiffness(&body, &mat, &mut s, &v, &p);
+        let fd = fd_stiffness(&body, &mat, &mut s, &v, &p);
+        let n = s.ndof();
+        let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let (mut err, mut skew): (f64, f64) = (0.0, 0.0);
+        for i in 0..n {
+            for j in 0..n {
+                let sym = 0.5 * (fd[j * n + i] + fd[i * n + j]);
+                err = err.max((a[j * n + i] - sym).abs() / kmax);
+                skew = skew.max(0.5 * (fd[j * n + i] - fd[i * n + j]).abs() / kmax);
+            }
+        }
+        println!(
+            "{name}: ndof {n}, assembled vs sym(FD Jacobian) {err:.2e}, skew part of the Jacobian {skew:.2e} of max θ²h²K"
+        );
+        // The FD of the residual is good to ~1e-10 (see `fd_stiffness`) and the point
+        // tangents' forward differences (step 1e-7) to ~1e-7 of D (measured 5e-8 elastic,
+        // 1.3e-7 von Mises); without the correction (D on the Hencky increment alone) the
+        // elastic error was 3.2e-2. 1e-5 separates the two by three orders.
+        assert!(err < 1e-5, "{name}: assembled matrix vs sym(FD) {err:e}");
+        // What is left to Newton, the skew part: the rotated pre-stress (|σ|/E ~ 3e-2)
+        // and the step's rotation in the derivative of ln V (0.1 rad here); measured
+        // 0.07–0.08. An O(1) skew part would mean the residual itself is wrong.
+        assert!(skew < 0.2, "{name}: skew part {skew:e}");
     }
 }
 

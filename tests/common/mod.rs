@@ -18,6 +18,27 @@ pub fn tangent_fd_error(
     p: &StepParams,
 ) -> (f64, Vec<f64>) {
     let n = s.ndof();
+    let a = assembled_stiffness(body, mat, s, v, p);
+    let fd = fd_stiffness(body, mat, s, v, p);
+    let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let err = a
+        .iter()
+        .zip(&fd)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs() / kmax));
+    debug_assert_eq!(a.len(), n * n);
+    (err, a)
+}
+
+/// The stiffness part θ²h²K_T of the assembled M̂ at v (dense, column-major, the mass
+/// diagonal removed).
+pub fn assembled_stiffness(
+    body: &Body,
+    mat: &Material,
+    s: &mut BodySolver,
+    v: &[Vec2],
+    p: &StepParams,
+) -> Vec<f64> {
+    let n = s.ndof();
     s.residual(body, mat, v, p);
     s.factorize(body, p, 0).unwrap();
     let mut a = s.iteration_matrix_dense();
@@ -25,13 +46,24 @@ pub fn tangent_fd_error(
         a[(2 * i) * n + 2 * i] -= m;
         a[(2 * i + 1) * n + 2 * i + 1] -= m;
     }
-    let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    a
+}
+
+/// ∂R/∂v − M by central finite differences on every dof (dense, column-major).
+pub fn fd_stiffness(
+    body: &Body,
+    mat: &Material,
+    s: &mut BodySolver,
+    v: &[Vec2],
+    p: &StepParams,
+) -> Vec<f64> {
+    let n = s.ndof();
     let vmax = v.iter().fold(0.0f64, |m, x| m.max(x.norm()));
     // δ = 1e-6 |v|: the strain changes by hθδ|∇N| ~ 1e-6 of the increment, so truncation
     // (δ/|v|)² ~ 1e-12 even where the radial return curves the response; round-off is
     // ~1e-16 |R|/δ ~ 1e-10 of the entries.
     let delta = 1e-6 * vmax;
-    let mut err: f64 = 0.0;
+    let mut out = vec![0.0; n * n];
     for j in 0..n {
         let mut vp = v.to_vec();
         let mut vm = v.to_vec();
@@ -45,10 +77,11 @@ pub fn tangent_fd_error(
             if i == j {
                 fd -= s.mass[node];
             }
-            err = err.max((fd - a[j * n + i]).abs() / kmax);
+            out[j * n + i] = fd;
         }
     }
-    (err, a)
+    s.residual(body, mat, v, p);
+    out
 }
 
 /// Deterministic pseudo-random numbers in [−1, 1) (LCG, no dependency).
