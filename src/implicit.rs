@@ -50,20 +50,6 @@ pub struct StepParams {
 
 const NO_SLOT: u32 = u32::MAX;
 
-/// Nodes lighter than this fraction of a body's heaviest node count less in the
-/// interpolation of its boundary markers and contacts: a node's spline weight is scaled by
-/// min(1, m_I / (fraction · max m)) (-).
-///
-/// Why: the outermost nodes of a body carry ~10⁻³ of a full node's mass, and a contact
-/// impulse spread onto them gave them tens of m/s in one step (M̂ is nearly empty there),
-/// which kicked the outer material points and threw boundary markers interpolated from
-/// them hundreds of cells away (a 100-disc compaction at 6 cells per diameter, step 179).
-/// The scaling is continuous in the nodal mass: a hard cut-off made the weights jump when
-/// a node crossed it, and a disc pressed on a wall chattered (wall forces off by 26%).
-/// Nodes above 1% are those within about 1.5 cells of the outer points; the markers, a
-/// quarter cell outside those points, lose under 0.5% of their spline weight.
-pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
-
 /// Nodes lighter than this fraction of a body's heaviest node are its boundary nodes: the
 /// ghost penalty ties them to the interior (-).
 ///
@@ -82,20 +68,39 @@ pub const BOUNDARY_NODE_MASS_FRACTION: f64 = 1e-2;
 /// consecutive active nodes along a grid line that include a boundary node, where Δ³
 /// is the third difference (−1, 3, −3, 1) and γ = β E/(1 − ν²). Δ³ vanishes on quadratic
 /// fields, so smooth deformation is not resisted; only the free, non-smooth motion of
-/// the outer nodes is. With β = 3 that block carries 99% of the analytic force at 6
-/// cells, and the compaction's stress changes by under 10% from 3× to 30× at a slow
-/// wall. The penalty acts on the step increment only (the grid is rebuilt every step),
-/// is linear, and keeps the stiffness pattern (lines span four nodes, within the
-/// pattern's reach of three).
+/// the outer nodes is. The penalty acts on the step increment only (the grid is rebuilt
+/// every step), is linear, and keeps the stiffness pattern (lines span four nodes,
+/// within the pattern's reach of three).
+///
+/// Acting on the increment, it is a viscosity, not a stiffness: its force γ Δ³Δu is
+/// γh Δ³v, so what it does depends on β·h, not on β. It also resists the legitimate
+/// non-quadratic deformation of a coarse particle's boundary (a contact flattening a disc
+/// 6 cells across), which makes coarse packings stiffer and the stiffer the larger the
+/// step. Two discs stacked in a box at 6 cells, held at ε = 0.10: the relaxed force is
+/// the same at β = 0.3 and 10× the explicit step as at β = 3 and 1× (1538 N/m), and at
+/// β = 3 and 10× as at β = 30 and 1× (1663 N/m). Hence a small default β (see
+/// `scene::default_ghost_penalty`), with the contacts acting on the outer nodes too (see
+/// [`NodeWeights`]).
 pub const GHOST_BOUNDARY_MASS_FRACTION: f64 = 0.9;
 
 /// Third difference along a line of four nodes.
 const GHOST_STENCIL: [f64; 4] = [-1.0, 3.0, -3.0, 1.0];
 
 /// Interpolation weights of a boundary point on one body's nodes: the cubic B-spline
-/// weights of the point's 4×4 stencil on the nodes where the body has mass, scaled down on
-/// light nodes (see [`BOUNDARY_NODE_MASS_FRACTION`]), divided by their sum.
-/// The boundary markers move with these weights and contact impulses act through them.
+/// weights of the point's 4×4 stencil on the nodes where the body has mass, divided by
+/// their sum. The boundary markers move with these weights and contact impulses act
+/// through them.
+///
+/// Why the plain spline weights, light boundary nodes included: a contact's traction
+/// belongs to the boundary, and the outer nodes are the ones the outermost points' stress
+/// pushes outwards; with their weights scaled down (by min(1, m_I / (0.01 max m)), as
+/// before), those nodes saw none of the contact force that should hold them, and the
+/// ghost penalty had to hold them instead, which it does as a viscosity (see
+/// [`GHOST_BOUNDARY_MASS_FRACTION`]). Two discs stacked in a box at 6 cells, held at
+/// ε = 0.10 (12-cell reference 1594–1605 N/m): 1538 / 1663 N/m at 1× / 10× the explicit
+/// step with the scaling and β = 3, 1601 / 1631 with plain weights and β = 0.3. (The
+/// scaling was introduced against kicks of the nearly massless outer nodes by contact
+/// impulses, before the ghost penalty gave those nodes a stiffness.)
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct NodeWeights {
     pub len: u8,
@@ -117,7 +122,7 @@ impl NodeWeights {
         for k in 0..16 {
             if st.w[k] > 0.0 {
                 if let Some(s) = solver.slot(st.node(k)) {
-                    let w = st.w[k] * (solver.mass[s] / solver.boundary_mass_floor).min(1.0);
+                    let w = st.w[k];
                     out.slots[out.len as usize] = s as u32;
                     out.weights[out.len as usize] = w;
                     out.len += 1;
@@ -161,9 +166,6 @@ pub struct BodySolver {
     pub mass: Vec<f64>,
     /// Nodal velocity at the start of the step vⁿ (m/s).
     pub v_n: Vec<Vec2>,
-    /// Nodal mass below which boundary markers and contacts weigh a node less (kg/m),
-    /// see [`BOUNDARY_NODE_MASS_FRACTION`].
-    pub boundary_mass_floor: f64,
     /// Internal force at the start of the step (N/m).
     f_n: Vec<Vec2>,
     /// External (body) force (N/m).
@@ -357,8 +359,6 @@ impl BodySolver {
                 self.v_n.push(mom[l] / mass[l]);
             }
         }
-        self.boundary_mass_floor =
-            BOUNDARY_NODE_MASS_FRACTION * self.mass.iter().cloned().fold(0.0, f64::max);
         self.ghost_built = false;
         self.ghost_lines.clear();
         self.ghost_gamma = 0.0;

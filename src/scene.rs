@@ -50,13 +50,18 @@ fn default_dt_grow_after() -> usize {
     10
 }
 
-/// β = 3: on the block benchmarks of tests/boundary_accuracy.rs (ν = 0.45, 6 cells
-/// across) the wall force is within 1.3% of the analytic one from β ≈ 3 on (γ = 3.8
-/// E/(1 − ν²) … 38 E/(1 − ν²): the same to 1%; 0.3: within 7%), while the NLGS sweeps
-/// per step grow with β (confined block at 3× cell/c_p: 4 without, 16 at β = 3, 31 at
-/// β = 30).
+/// β = 0.3. The ghost penalty acts as a viscosity γh on the boundary nodes (see
+/// `implicit::GHOST_BOUNDARY_MASS_FRACTION`), so a small β keeps coarse packings from
+/// stiffening with the step. On the 30-disc compaction at 6 cells across (relative L2
+/// distance of the σ–Φ curve to the 12-cell run at 1× the explicit step, β = 0.3) the
+/// error at 1× / 3× / 10× / 30× the explicit step is 6.3 / 8.1 / 13.4 / 17.3% at β = 0.3,
+/// 4.2% (1×) and 7.0% (10×) at β = 0.1, and 11.7% / 25.8% (1× / 10×) at β = 1. The cost
+/// is on the confined block of tests/boundary_accuracy.rs (uniaxial strain, a square body
+/// aligned with the grid, whose outer nodes only drift and never need to bend): it
+/// carries 92–93% of the analytic force at β = 0.3 against 98% at β = 3; β = 0.1 gives
+/// 88% there, hence not lower. Without the penalty the confined block carries 37%.
 fn default_ghost_penalty() -> f64 {
-    3.0
+    0.3
 }
 
 /// Factor by which a reduced time step grows back after `dt_grow_after` easy steps: slow

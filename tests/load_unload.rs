@@ -97,10 +97,11 @@ fn check_path(r: &Run) -> (f64, f64) {
         rest.len()
     );
 
-    // Loading ends when the filtered force F̄ reaches the target, so the first hold row
-    // has F̄ ≥ target; the wall approaches at 5 % of its speed at most, so F̄ cannot
+    // Loading ends when the filtered force F̄ reaches the target, so the last load row
+    // has F̄ ≥ target (the first hold row need not: the hold's first step may already
+    // back the wall off); the wall approaches at 5 % of its speed at most, so F̄ cannot
     // overshoot by more than a step's rise, well below 2 % (measured < 0.2 %).
-    let f0 = hold[0][ff];
+    let f0 = load[load.len() - 1][ff];
     assert!(
         (TARGET..1.02 * TARGET).contains(&f0),
         "F̄ = {f0} N/m at the end of loading"

@@ -631,7 +631,7 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 // ---------------------------------------------------------------------------------------
 // 7. Compaction past Φ = 0.97
 
-/// Energy bounded (node-based contact blew up at step 95), interpenetration 0.058 cell.
+/// Energy bounded (node-based contact blew up at step 95), interpenetration 0.069 cell.
 ///
 /// At 6 cells across the mean diameter (the smallest disc 4.3 cells: at 4 across the mean
 /// it would be 2.9, below the scene check's `MIN_CELLS_ACROSS`) and with body contacts
@@ -640,13 +640,17 @@ fn case6_wall_at_20_m_per_s_hits_a_packing() {
 ///
 /// | cells across ⟨d⟩ | contacts 1 per cell | 2 per cell |
 /// |---|---|---|
-/// | 4 | 0.68 | 0.122 |
-/// | 6 | 0.159 | 0.058 |
-/// | 8 | 0.167 | 0.053 |
+/// | 4 | 1.01 | 0.095 |
+/// | 6 | 0.209 | 0.069 |
+/// | 8 | 0.124 | 0.061 |
+///
+/// (With the ghost penalty at β = 3 and the contacts' weights scaled down on the light
+/// outer nodes, the engine before the default β = 0.3: 0.68 / 0.159 / 0.167 at one
+/// contact per cell, 0.122 / 0.058 / 0.053 at two.)
 ///
 /// At one contact per cell the deepest point is a boundary marker of the smaller disc
 /// between two of its own contact markers, bulging into the larger one as the last voids
-/// close; the bulge is a fraction of the strain, so it does not shrink (in cells) with the
+/// close; the bulge is a fraction of the strain, so it shrinks slowly (in cells) with the
 /// resolution. Adding such markers as contacts only once they overlap (0.03–0.05 cell) did
 /// not help: 0.15–0.18 cell at 6 cells, and at 0.02 cell the push-out of the initial
 /// overlaps pumped energy (blow-up at step 7).
@@ -755,11 +759,11 @@ fn failed_step_is_retried_with_half_the_step_and_grows_back() {
     assert_eq!(r.dt, 3e-3 / 2f64.powi(r.retries as i32));
     assert_eq!(s.current_dt, r.dt);
     // Two easy steps later the step grows by 1.5 (if they are easy at the reduced size).
-    let mut last = r;
+    let mut easy = true;
     for _ in 0..2 {
-        last = s.step().unwrap();
+        easy &= s.step().unwrap().retries == 0;
     }
-    if last.retries == 0 {
+    if easy {
         assert!(s.current_dt > r.dt && s.current_dt <= 1.5 * r.dt * (1.0 + 1e-12));
     }
     assert!(s.current_dt <= s.settings.dt);
