@@ -17,7 +17,6 @@
 //! baseline, stage times of the median round). Default output directory: `out/effects_cost`.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::generate::PackingSpec;
@@ -70,17 +69,8 @@ fn measure(variant: &str, spec: &PackingSpec, steps: usize) -> mpmcd::Result<(Ro
     for _ in 0..WARM_UP_STEPS {
         s.step()?;
     }
-    s.counters = Default::default();
-    let t0 = Instant::now();
-    for _ in 0..steps {
-        s.step()?;
-    }
-    let step = t0.elapsed().as_secs_f64() / steps as f64;
-    let stages = Stage::ALL
-        .iter()
-        .filter(|st| s.counters.calls(**st) > 0)
-        .map(|st| (*st, s.counters.seconds(*st) / steps as f64))
-        .collect();
+    let t = s.timed_steps(steps)?;
+    let (step, stages) = (t.step, t.stages);
     let plan = s
         .plan()
         .describe()

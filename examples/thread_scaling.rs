@@ -11,7 +11,6 @@
 //! it, with the ideal line). Default output directory: `out/thread_scaling`.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::io::plot::{line_plot, Axes, Series, SeriesStyle};
@@ -51,23 +50,14 @@ fn measure(count: usize, steps: usize, threads: usize) -> mpmcd::Result<Measured
         for _ in 0..WARM_UP_STEPS {
             s.step()?;
         }
-        s.counters = Default::default();
-        let (c0, t0) = (process_cpu(), Instant::now());
-        for _ in 0..steps {
-            s.step()?;
-        }
-        let step = t0.elapsed().as_secs_f64() / steps as f64;
+        let c0 = process_cpu();
+        let t = s.timed_steps(steps)?;
         let cpu = (process_cpu() - c0) / steps as f64;
-        let stages = Stage::ALL
-            .iter()
-            .filter(|st| s.counters.calls(**st) > 0)
-            .map(|st| (*st, s.counters.seconds(*st) / steps as f64))
-            .collect();
         Ok(Measured {
             threads,
-            step,
+            step: t.step,
             cpu,
-            stages,
+            stages: t.stages,
         })
     })
 }

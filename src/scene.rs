@@ -256,6 +256,15 @@ impl Counters {
     }
 }
 
+/// Mean times of a run of steps (see [`Scene::timed_steps`]).
+#[derive(Clone, Debug)]
+pub struct StepTimes {
+    /// Wall seconds per step.
+    pub step: f64,
+    /// Each stage that ran: its wall seconds per step, from the stage timers.
+    pub stages: Vec<(Stage, f64)>,
+}
+
 /// Which effects a scene calls for; decided from the scene alone (DESIGN "Effects plan").
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Plan {
@@ -515,6 +524,24 @@ impl Scene {
                 .any(|b| self.materials[b.material].volumetric() == Volumetric::FBar),
             ghost_penalty: self.settings.ghost_penalty > 0.0,
         }
+    }
+
+    /// Takes `steps` steps and returns their mean wall time per step and per stage, for
+    /// benches and examples; resets the stage timers first (`counters`).
+    pub fn timed_steps(&mut self, steps: usize) -> Result<StepTimes> {
+        self.counters = Counters::default();
+        let t0 = std::time::Instant::now();
+        for _ in 0..steps {
+            self.step()?;
+        }
+        let n = steps.max(1) as f64;
+        let step = t0.elapsed().as_secs_f64() / n;
+        let stages = Stage::ALL
+            .iter()
+            .filter(|st| self.counters.calls(**st) > 0)
+            .map(|st| (*st, self.counters.seconds(*st) / n))
+            .collect();
+        Ok(StepTimes { step, stages })
     }
 
     pub(crate) fn step_params(&self, dt: f64) -> StepParams {
