@@ -833,9 +833,6 @@ impl BodySolver {
         if !self.ghost_lines.is_empty() {
             self.assemble_ghost(c, reach);
         }
-        if !self.finite_correction.is_empty() {
-            self.assemble_finite_correction(body, c, reach);
-        }
         if self.fbar.is_some() {
             self.assemble_fbar(body, c);
             return;
@@ -856,6 +853,25 @@ impl BodySolver {
                     db[l][2 * r + 1] = d[(r, 1)] * g.y + d[(r, 2)] * g.x;
                 }
             }
+            // Finite kinematics: C·g_J, cg[l][2a + b][c] = Σ_d C[(a,b),(c,d)] g_J,d, with C
+            // the point's `finite_tangent_correction`; K_IJ[a][c] += Σ_b g_I,b cg[(a,b)][c].
+            let correction = self.finite_correction.get(q).map(|cq| {
+                let scale = c * body.points.volume[q];
+                let mut cg = [[[0.0f64; 2]; 4]; 16];
+                for l in 0..16 {
+                    if sl[l] == NO_SLOT {
+                        continue;
+                    }
+                    let g = st.g[l];
+                    for r in 0..4 {
+                        for cc in 0..2 {
+                            cg[l][r][cc] =
+                                scale * (cq[4 * r + 2 * cc] * g.x + cq[4 * r + 2 * cc + 1] * g.y);
+                        }
+                    }
+                }
+                cg
+            });
             for l in 0..16 {
                 let sj = sl[l];
                 if sj == NO_SLOT {
@@ -873,65 +889,17 @@ impl BodySolver {
                     let r = self.rank[sj * 49 + off as usize] as usize;
                     // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I, columns (x, y) of node J.
                     let e = &db[l];
-                    let kxx = g.x * e[0] + g.y * e[4];
-                    let kxy = g.x * e[1] + g.y * e[5];
-                    let kyx = g.y * e[2] + g.x * e[4];
-                    let kyy = g.y * e[3] + g.x * e[5];
-                    let c0 = self.colptr[2 * sj] + 2 * r;
-                    let c1 = self.colptr[2 * sj + 1] + 2 * r;
-                    self.values[c0] += kxx;
-                    self.values[c0 + 1] += kyx;
-                    self.values[c1] += kxy;
-                    self.values[c1 + 1] += kyy;
-                }
-            }
-        }
-    }
-
-    /// Finite kinematics: c·Σ_q V_q g_I,b C_q[(a,b),(c,d)] g_J,d into K_IJ[a][c], with
-    /// C_q the point's [`finite_tangent_correction`] over its own stencil.
-    fn assemble_finite_correction(&mut self, body: &Body, c: f64, reach: i64) {
-        let w = (2 * reach + 1) as usize;
-        for q in 0..body.points.len() {
-            let st = &self.stencils[q];
-            let sl = &self.slots[q];
-            let cq = &self.finite_correction[q];
-            let scale = c * body.points.volume[q];
-            // C·g_J for each stencil node J: cg[l][2a + b][c] = Σ_d C[(a,b),(c,d)] g_J,d.
-            let mut cg = [[[0.0f64; 2]; 4]; 16];
-            for l in 0..16 {
-                if sl[l] == NO_SLOT {
-                    continue;
-                }
-                let g = st.g[l];
-                for r in 0..4 {
-                    for cc in 0..2 {
-                        cg[l][r][cc] =
-                            scale * (cq[4 * r + 2 * cc] * g.x + cq[4 * r + 2 * cc + 1] * g.y);
+                    let mut kxx = g.x * e[0] + g.y * e[4];
+                    let mut kxy = g.x * e[1] + g.y * e[5];
+                    let mut kyx = g.y * e[2] + g.x * e[4];
+                    let mut kyy = g.y * e[3] + g.x * e[5];
+                    if let Some(cg) = &correction {
+                        let e = &cg[l];
+                        kxx += g.x * e[0][0] + g.y * e[1][0];
+                        kxy += g.x * e[0][1] + g.y * e[1][1];
+                        kyx += g.x * e[2][0] + g.y * e[3][0];
+                        kyy += g.x * e[2][1] + g.y * e[3][1];
                     }
-                }
-            }
-            for l in 0..16 {
-                let sj = sl[l];
-                if sj == NO_SLOT {
-                    continue;
-                }
-                let sj = sj as usize;
-                let (lx, ly) = ((l % 4) as i64, (l / 4) as i64);
-                for k in 0..16 {
-                    if sl[k] == NO_SLOT {
-                        continue;
-                    }
-                    let g = st.g[k];
-                    let off =
-                        ((k / 4) as i64 - ly + reach) * w as i64 + ((k % 4) as i64 - lx + reach);
-                    let r = self.rank[sj * w * w + off as usize] as usize;
-                    let e = &cg[l];
-                    // K_IJ[a][c] = Σ_b g_I,b (C g_J)[(a,b)][c].
-                    let kxx = g.x * e[0][0] + g.y * e[1][0];
-                    let kxy = g.x * e[0][1] + g.y * e[1][1];
-                    let kyx = g.x * e[2][0] + g.y * e[3][0];
-                    let kyy = g.x * e[2][1] + g.y * e[3][1];
                     let c0 = self.colptr[2 * sj] + 2 * r;
                     let c1 = self.colptr[2 * sj + 1] + 2 * r;
                     self.values[c0] += kxx;
