@@ -183,7 +183,7 @@ pub struct BodySolver {
     tangents: Vec<Mat3>,
     /// Finite kinematics: per point, the symmetric part of the exact ∂σ/∂(∇Δu) minus
     /// what `tangents` already assembles (see [`finite_tangent_correction`]); empty for
-    /// small kinematics.
+    /// small kinematics and with the volumetric projection (F-bar).
     finite_correction: Vec<[f64; 16]>,
     grad_du: Vec<Mat2>,
     // Iteration matrix in CSC (full symmetric pattern; only the lower side is read).

@@ -58,8 +58,8 @@ fn default_dt_grow_after() -> usize {
 /// 4.2% (1×) and 7.0% (10×) at β = 0.1, and 11.7% / 25.8% (1× / 10×) at β = 1. The cost
 /// is on the confined block of tests/boundary_accuracy.rs (uniaxial strain, a square body
 /// aligned with the grid, whose outer nodes only drift and never need to bend): it
-/// carries 92–93% of the analytic force at β = 0.3 against 98% at β = 3; β = 0.1 gives
-/// 88% there, hence not lower. Without the penalty the confined block carries 37%.
+/// carries 92–96% of the analytic force at β = 0.3 (3× and 10× the explicit step)
+/// against 98% at β = 3; β = 0.1 gives 88% there (3×), hence not lower. Without the penalty the confined block carries 37%.
 fn default_ghost_penalty() -> f64 {
     0.3
 }
