@@ -44,8 +44,10 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 /// File name of the last checkpoint written.
 pub const LATEST_FILE: &str = "latest.ckpt";
 const MAGIC: &[u8; 8] = b"MPMCDCKP";
-/// Layout number of the body; bumped whenever a saved struct changes.
-pub const FORMAT: u32 = 4;
+/// Layout number of the body; bumped whenever a saved struct changes, or the meaning of
+/// a saved setting (5: `ghost_penalty` became a viscosity, so a run resumed from a
+/// format-4 checkpoint would continue with other physics).
+pub const FORMAT: u32 = 5;
 
 /// Key of a warm-start impulse: (partner a, body b, boundary marker), see [`Contact::key`].
 type WarmKey = (i64, usize, usize);

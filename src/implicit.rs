@@ -66,22 +66,37 @@ const NO_SLOT: u32 = u32::MAX;
 /// The penalty (a ghost penalty in the sense of Burman 2010, used for MPM by Coombs et
 /// al. 2023, here in finite-difference form) adds ½ γ |Δ³Δu|² for every four
 /// consecutive active nodes along a grid line that include a boundary node, where Δ³
-/// is the third difference (−1, 3, −3, 1) and γ = β E/(1 − ν²). Δ³ vanishes on quadratic
-/// fields, so smooth deformation is not resisted; only the free, non-smooth motion of
-/// the outer nodes is. The penalty acts on the step increment only (the grid is rebuilt
-/// every step), is linear, and keeps the stiffness pattern (lines span four nodes,
-/// within the pattern's reach of three).
+/// is the third difference (−1, 3, −3, 1). Δ³ vanishes on quadratic fields, so smooth
+/// deformation is not resisted; only the free, non-smooth motion of the outer nodes is.
+/// The penalty acts on the step increment only (the grid is rebuilt every step), is
+/// linear, and keeps the stiffness pattern (lines span four nodes, within the pattern's
+/// reach of three).
 ///
-/// Acting on the increment, it is a viscosity, not a stiffness: its force γ Δ³Δu is
-/// γh Δ³v, so what it does depends on β·h, not on β. It also resists the legitimate
-/// non-quadratic deformation of a coarse particle's boundary (a contact flattening a disc
-/// 6 cells across), which makes coarse packings stiffer and the stiffer the larger the
-/// step. Two discs stacked in a box at 6 cells, held at ε = 0.10: the relaxed force is
-/// the same at β = 0.3 and 10× the explicit step as at β = 3 and 1× (1538 N/m), and at
-/// β = 3 and 10× as at β = 30 and 1× (1663 N/m). Hence a small default β (see
-/// `scene::default_ghost_penalty`), with the contacts acting on the outer nodes too (see
-/// [`NodeWeights`]).
+/// Acting on the increment, it is a viscosity: its force γ Δ³Δu is γh Δ³v. So γ is set
+/// from a fixed viscosity, γ = η/h with η = β E' t_c, E' = E/(1 − ν²) and t_c =
+/// [`ghost_time`], and the penalty does the same at every step. With a fixed stiffness
+/// instead (γ = β E', until session 5 of the project), what it did grew with the step:
+/// the outer nodes' drift per step is held by γ, the drift over a loading by γh, and the
+/// penalty also resists the legitimate non-quadratic deformation of a coarse particle's
+/// boundary (a contact flattening a disc 6 cells across) by γh. A coarse compaction then
+/// stiffened with the step: σ(0.95) of 30 discs at 6 cells was 1.75 / 1.77 / 1.86 MPa at
+/// 1× / 3× / 10× the explicit step (β = 0.3; 1.99 / 2.14 / 2.35 at β = 3), and the
+/// confined block of tests/boundary_accuracy.rs gained force with the step. With the fixed viscosity the
+/// confined block carries 91.6 / 91.3 / 90.9 / 90.0% of the analytic force at 1× / 3× /
+/// 10× / 30× the explicit step (β = 0.3), and two discs stacked in a box 1601 / 1602 /
+/// 1651 N/m at 1× / 10× / 30× (β = 0.17; 12-cell reference 1594–1605).
+///
+/// The viscosity scales with the cell (η ∝ t_c ∝ cell), so refining the grid removes it.
 pub const GHOST_BOUNDARY_MASS_FRACTION: f64 = 0.9;
+
+/// The ghost penalty's time t_c = cell · √(ρ/E') (s), E' = E/(1 − ν²) the plane-strain
+/// modulus (Pa), ρ the density (kg/m³): the time a wave of speed √(E'/ρ) takes to cross a
+/// cell. E' rather than the P-wave modulus λ + 2μ, which grows without bound as ν → ½
+/// and would switch the penalty off for near-incompressible bodies (t_c → 0). For ν =
+/// 0.45, t_c is 1.74 × the explicit step cell/c_p.
+pub fn ghost_time(cell: f64, modulus: f64, density: f64) -> f64 {
+    cell * (density / modulus).sqrt()
+}
 
 /// Third difference along a line of four nodes.
 const GHOST_STENCIL: [f64; 4] = [-1.0, 3.0, -3.0, 1.0];
@@ -97,8 +112,9 @@ const GHOST_STENCIL: [f64; 4] = [-1.0, 3.0, -3.0, 1.0];
 /// before), those nodes saw none of the contact force that should hold them, and the
 /// ghost penalty had to hold them instead, which it does as a viscosity (see
 /// [`GHOST_BOUNDARY_MASS_FRACTION`]). Two discs stacked in a box at 6 cells, held at
-/// ε = 0.10 (12-cell reference 1594–1605 N/m): 1538 / 1663 N/m at 1× / 10× the explicit
-/// step with the scaling and β = 3, 1601 / 1631 with plain weights and β = 0.3. (The
+/// ε = 0.10 (12-cell reference 1594–1605 N/m), with the penalty's former fixed stiffness
+/// γ = β E': 1538 / 1663 N/m at 1× / 10× the explicit step with the scaling and β = 3,
+/// 1601 / 1631 with plain weights and β = 0.3. (The
 /// scaling was introduced against kicks of the nearly massless outer nodes by contact
 /// impulses, before the ghost penalty gave those nodes a stiffness.)
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
@@ -178,6 +194,8 @@ pub struct BodySolver {
     ghost_lines: Vec<[u32; 4]>,
     ghost_gamma: f64,
     ghost_built: bool,
+    /// Grid spacing of the last [`particle_to_grid`](Self::particle_to_grid) (m).
+    cell: f64,
     /// Trial material state at the current iterate.
     pub trial: Vec<MaterialState>,
     tangents: Vec<Mat3>,
@@ -362,6 +380,7 @@ impl BodySolver {
         self.ghost_built = false;
         self.ghost_lines.clear();
         self.ghost_gamma = 0.0;
+        self.cell = cell;
         self.slots.clear();
         for st in &self.stencils {
             let mut s = [NO_SLOT; 16];
@@ -464,16 +483,20 @@ impl BodySolver {
         pr
     }
 
-    /// The ghost-penalty lines of the current nodes and γ = β E/(1 − ν²) (see
-    /// [`GHOST_BOUNDARY_MASS_FRACTION`]); none when β = 0.
-    fn build_ghost(&mut self, material: &Material, beta: f64) {
+    /// The ghost-penalty lines of the current nodes and γ = β E' t_c / h (see
+    /// [`GHOST_BOUNDARY_MASS_FRACTION`] and [`ghost_time`]); none when β = 0.
+    fn build_ghost(&mut self, material: &Material, beta: f64, dt: f64) {
         self.ghost_built = true;
         self.ghost_lines.clear();
         // γ from the plane-strain modulus E/(1 − ν²), not λ + 2μ: the latter grows
         // without bound as ν → ½ and then locked the boundary layer (the pressure of
         // a ν = 0.499 disc turned checkerboard-like, ratio 0.57 against 0.28 at ν = 0.3).
+        // A fixed viscosity η = β E' t_c, not a fixed stiffness: the penalty acts on
+        // the step's increment, so γ = η/h keeps its force η Δ³v and its effect the same
+        // at every step (see [`GHOST_BOUNDARY_MASS_FRACTION`]).
         let e = material.elastic();
-        self.ghost_gamma = beta * e.young / (1.0 - e.poisson * e.poisson);
+        let modulus = e.young / (1.0 - e.poisson * e.poisson);
+        self.ghost_gamma = beta * modulus * ghost_time(self.cell, modulus, e.density) / dt;
         if beta <= 0.0 {
             return;
         }
@@ -572,7 +595,7 @@ impl BodySolver {
         }
         self.grad_du.resize(np, Mat2::zeros());
         if !self.ghost_built {
-            self.build_ghost(material, p.ghost_penalty);
+            self.build_ghost(material, p.ghost_penalty, p.dt);
         }
         if self.fbar.is_some() {
             return self.residual_fbar(body, material, v, p);

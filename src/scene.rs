@@ -39,9 +39,10 @@ pub struct SolverSettings {
     /// by ×1.5, up to `dt` again.
     #[serde(default = "default_dt_grow_after")]
     pub dt_grow_after: usize,
-    /// Ghost penalty β (-): the stiffness β E/(1 − ν²) that ties a body's boundary nodes to
-    /// the smooth extension of its interior (see `implicit::GHOST_BOUNDARY_MASS_FRACTION`);
-    /// 0 switches it off.
+    /// Ghost penalty β (-): the viscosity η = β E' t_c (E' = E/(1 − ν²), t_c = cell ·
+    /// √(ρ/E'), see `implicit::ghost_time`) that ties a body's boundary nodes to the smooth
+    /// extension of its interior (see `implicit::GHOST_BOUNDARY_MASS_FRACTION`); 0 switches
+    /// it off. A viscosity, so what it does does not depend on the time step.
     #[serde(default = "default_ghost_penalty")]
     pub ghost_penalty: f64,
 }
@@ -50,16 +51,18 @@ fn default_dt_grow_after() -> usize {
     10
 }
 
-/// β = 0.3. The ghost penalty acts as a viscosity γh on the boundary nodes (see
-/// `implicit::GHOST_BOUNDARY_MASS_FRACTION`), so a small β keeps coarse packings from
-/// stiffening with the step. On the 30-disc compaction at 6 cells across (relative L2
-/// distance of the σ–Φ curve to the 12-cell run at 1× the explicit step, β = 0.3) the
-/// error at 1× / 3× / 10× / 30× the explicit step is 6.3 / 8.1 / 13.4 / 17.3% at β = 0.3,
-/// 4.2% (1×) and 7.0% (10×) at β = 0.1, and 11.7% / 25.8% (1× / 10×) at β = 1. The cost
-/// is on the confined block of tests/boundary_accuracy.rs (uniaxial strain, a square body
-/// aligned with the grid, whose outer nodes only drift and never need to bend): it
-/// carries 92–96% of the analytic force at β = 0.3 (3× and 10× the explicit step)
-/// against 98% at β = 3; β = 0.1 gives 88% there (3×), hence not lower. Without the penalty the confined block carries 37%.
+/// β = 0.3. The ghost penalty is a viscosity on the boundary nodes (see
+/// `implicit::GHOST_BOUNDARY_MASS_FRACTION`), the same at every step; what it costs is
+/// the stiffening of coarse particles, whose boundary it keeps from bending, and what
+/// it buys is the compression of the boundary material. On the 30-disc compaction at 2
+/// m/s (relative L2 distance of the σ–Φ curve to the 16-cell run at 1× the explicit
+/// step), 6 cells across at 1× / 3× / 10×: 5.7 / 5.5 / 6.8% at β = 0.1, 9.1 / 6.6 / 5.3%
+/// at β = 0.3; 12 cells at 20×: 6.0% and 4.9%. The confined block of
+/// tests/boundary_accuracy.rs (uniaxial strain, a square body aligned with the grid,
+/// whose outer nodes only drift and never need to bend) carries 88–89% of the analytic
+/// force at β = 0.17, 90–91.6% at β = 0.3, 95–97% at β = 3 and 98% at β = 10 (1× to 10×
+/// the explicit step); without the penalty 37%. Hence a small β, whose cost falls with
+/// the cell (η ∝ t_c ∝ cell).
 fn default_ghost_penalty() -> f64 {
     0.3
 }
