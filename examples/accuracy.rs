@@ -1,7 +1,8 @@
 //! What accuracy costs: runs the shipped scripts through the `mpmcd` binary over a grid of
 //! resolutions (cells across a diameter) and time steps (multiples of the explicit limit
 //! cell/c_p), and measures each run's error against the finest, smallest-step run of its
-//! case, together with its wall and CPU time.
+//! case (for the compaction a finer resolution run at that step alone), together with its
+//! wall and CPU time.
 //!
 //!   cargo build --release && cargo run --release --example accuracy -- [--quick] [--out DIR]
 //!
@@ -20,7 +21,7 @@
 //! - `compaction30`: `scripts/compaction.rhai --set count=30`, elastic; curve σ(Φ).
 //!
 //! Error of a run: relative L2 distance of its curve to the reference curve (the finest
-//! resolution at the smallest time step of the case), both interpolated linearly on a
+//! resolution at the smallest time step of the case: 16 cells for `compaction30`), both interpolated linearly on a
 //! common uniform abscissa over the range both runs cover (see [`relative_l2`]).
 //!
 //! Writes, after each case, `accuracy.csv` (case, cells, dt (s), dt/explicit limit, error, wall_s, cpu_s
@@ -120,6 +121,9 @@ struct Case {
     y: &'static str,
     cells: Vec<f64>,
     ratios: Vec<f64>,
+    /// A finer resolution run at the smallest ratio only, as the reference (when it is
+    /// within `--max-cells`); else the finest of `cells` is.
+    reference_cells: Option<f64>,
 }
 
 struct Run {
@@ -255,6 +259,7 @@ fn cases(quick: bool, only: &[String]) -> Vec<Case> {
         y: "stress_yy",
         cells,
         ratios,
+        reference_cells: None,
     };
     let material = vec![
         ("E", format!("{E:e}")),
@@ -292,6 +297,7 @@ fn cases(quick: bool, only: &[String]) -> Vec<Case> {
                 y: "stress",
                 cells: vec![3.0, 4.0],
                 ratios: vec![2.0, 10.0],
+                reference_cells: None,
             },
         ]
     } else {
@@ -317,7 +323,9 @@ fn cases(quick: bool, only: &[String]) -> Vec<Case> {
                 x: "packing_fraction",
                 y: "stress",
                 cells: vec![4.0, 6.0, 8.0, 12.0],
-                ratios: vec![1.0, 3.0, 10.0, 30.0, 100.0],
+                ratios: vec![1.0, 3.0, 10.0, 20.0, 30.0, 100.0],
+                // 12 cells is the shipped default; its own error needs a finer reference.
+                reference_cells: Some(16.0),
             },
         ]
     };
@@ -411,6 +419,9 @@ fn main() {
         cells.reverse();
         if cells.is_empty() {
             continue;
+        }
+        if let Some(rc) = case.reference_cells.filter(|&rc| rc <= max_cells) {
+            runs.push(run_one(&bin, &out, threads, &case, rc, case.ratios[0]));
         }
         for &c in &cells {
             for &r in &case.ratios {

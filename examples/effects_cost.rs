@@ -19,18 +19,16 @@
 use std::path::PathBuf;
 
 use mpmcd::compaction_box::CompactionBox;
-use mpmcd::generate::PackingSpec;
 use mpmcd::material::{LinearElastic, Material, VonMises};
 use mpmcd::math::Vec2;
 use mpmcd::scene::Stage;
-use mpmcd::{Scene, SolverSettings};
+use mpmcd::Scene;
 
 /// Steps of compression before measuring, so that the contacts carry load.
 const WARM_UP_STEPS: usize = 20;
 const VARIANTS: [&str; 5] = ["baseline", "plasticity", "friction", "gravity", "all"];
 
-fn scene(variant: &str, spec: &PackingSpec) -> mpmcd::Result<Scene> {
-    let packing = spec.generate()?;
+fn scene(variant: &str, count: usize) -> mpmcd::Result<Scene> {
     let elastic = LinearElastic::new(10e6, 0.45, 1000.0)?;
     let plastic = matches!(variant, "plasticity" | "all");
     let material = if plastic {
@@ -38,15 +36,7 @@ fn scene(variant: &str, spec: &PackingSpec) -> mpmcd::Result<Scene> {
     } else {
         Material::LinearElastic(elastic)
     };
-    let settings = SolverSettings {
-        dt: 2.37e-6, // the explicit limit cell/c_p of this scene, as compaction.rhai
-        flip: 0.0,
-        ..Default::default()
-    };
-    let mut s = CompactionBox::new(
-        &packing, spec.d_min, spec.d_max, 6.0, material, settings, 2.0,
-    )?
-    .scene;
+    let mut s = CompactionBox::default_with(count, material)?.scene;
     if matches!(variant, "friction" | "all") {
         s.friction = 1e-12;
         for w in &mut s.walls {
@@ -64,8 +54,8 @@ struct Round {
     stages: Vec<(Stage, f64)>,
 }
 
-fn measure(variant: &str, spec: &PackingSpec, steps: usize) -> mpmcd::Result<(Round, String)> {
-    let mut s = scene(variant, spec)?;
+fn measure(variant: &str, count: usize, steps: usize) -> mpmcd::Result<(Round, String)> {
+    let mut s = scene(variant, count)?;
     for _ in 0..WARM_UP_STEPS {
         s.step()?;
     }
@@ -105,10 +95,6 @@ fn main() -> mpmcd::Result<()> {
         usage();
     }
     mpmcd::io::atomic::ensure_dir(&out)?;
-    let spec = PackingSpec {
-        count,
-        ..Default::default()
-    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -117,7 +103,7 @@ fn main() -> mpmcd::Result<()> {
     let mut plans = vec![String::new(); VARIANTS.len()];
     for _ in 0..reps {
         for (i, v) in VARIANTS.iter().enumerate() {
-            let (r, plan) = pool.install(|| measure(v, &spec, steps))?;
+            let (r, plan) = pool.install(|| measure(v, count, steps))?;
             rounds[i].push(r);
             plans[i] = plan;
         }

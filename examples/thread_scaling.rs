@@ -1,6 +1,6 @@
 //! Thread scaling of a step: the default compaction scene (a jammed packing of 300 elastic
-//! discs of 2–4 mm, 6 cells across the mean diameter, dt = the explicit limit 2.37 µs, top wall at 2 m/s, as
-//! `scripts/compaction.rhai`) stepped on rayon pools of 1 and 2 threads, with the time of
+//! discs of 2–4 mm, 12 cells across the mean diameter, dt = 20× the explicit limit
+//! (23.7 µs), top wall at 2 m/s, as `scripts/compaction.rhai`) stepped on rayon pools of 1 and 2 threads, with the time of
 //! each stage from the scene's stage timers (`Scene::counters`).
 //!
 //!   cargo run --release --example thread_scaling -- [--count N] [--steps N] [--threads 1,2] [--out DIR]
@@ -173,7 +173,11 @@ fn main() -> mpmcd::Result<()> {
     }
     line_plot(
         out.join("thread_scaling.png"),
-        &format!("Speedup of a step ({count} discs, 6 cells across ⟨d⟩, dt = cell/c_p)"),
+        &format!(
+            "Speedup of a step ({count} discs, {} cells across ⟨d⟩, dt = {}× cell/c_p)",
+            mpmcd::compaction_box::DEFAULT_CELLS,
+            mpmcd::compaction_box::DEFAULT_DT_RATIO
+        ),
         "threads",
         "speedup t(1 thread) / t(n threads)",
         &series,

@@ -26,21 +26,26 @@ let speed = param("speed", 2.0);           // top wall speed (m/s)
 let friction = param("friction", 0.0);     // Coulomb coefficient, discs and walls
 let phi_start = param("phi_start", 0.9);   // packing stops at jamming or at this fraction
 let phi_max = param("phi_max", 0.97);      // final packing fraction
-let cells = param("cells", 6.0);           // cells across the mean diameter
+let cells = param("cells", 12.0);          // cells across the mean diameter
+let dt_ratio = param("dt_ratio", 20.0);    // time step over the explicit limit (-)
 if d_min <= 0.0 || d_max < d_min {
     throw `d_min = ${d_min} m and d_max = ${d_max} m: need 0 < d_min <= d_max`;
 }
-// Time step (s). Default: the explicit limit cell/c_p of the discs' material, with
-// c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν))) the P-wave speed: the implicit scheme is stable far
-// beyond it, but the σ–Φ curve is not converged in dt there (docs/accuracy.md: at 6
-// cells a 3× larger step lowers σ by ≈ 20%, 10× by ≈ 40%). 2.37 µs with the defaults.
-// (Out-of-range E, ν, ρ or cells leave the default at 5 µs so that the engine's own
-// check names the bad parameter.)
+if dt_ratio <= 0.0 {
+    throw `dt_ratio = ${dt_ratio}: allowed > 0 (time step over the explicit limit)`;
+}
+// Time step (s). Default: `dt_ratio` × the explicit limit cell/c_p of the discs'
+// material, with c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν))) the P-wave speed; the implicit
+// scheme is stable far beyond it. 12 cells at 20× (23.7 µs with the defaults) is the
+// recommendation of docs/accuracy.md: on 30 discs its σ–Φ curve is 5% from the 16-cell
+// curve at the explicit step, closer than 6 cells at the explicit step (9%), in half its
+// run time. (Out-of-range E, ν, ρ or cells leave the default at 5 µs so that the
+// engine's own check names the bad parameter.)
 let valid = E > 0.0 && rho > 0.0 && nu > -1.0 && nu < 0.5 && cells > 0.0;
 let c_p = if valid { (E * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt() } else { 0.0 };
 // Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
 let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
-let dt = param("dt", if valid { d_mean / cells / c_p } else { 5.0e-6 });
+let dt = param("dt", if valid { dt_ratio * d_mean / cells / c_p } else { 5.0e-6 });
 let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
 let compare = param("compare", false);     // the four materials of Figs. 3–5
 

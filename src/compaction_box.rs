@@ -9,6 +9,12 @@ use crate::material::Material;
 use crate::math::Vec2;
 use crate::{Result, Scene, SolverSettings};
 
+/// Cells across the number-mean diameter in the default compaction (as
+/// `scripts/compaction.rhai`; docs/accuracy.md, "Recommended defaults").
+pub const DEFAULT_CELLS: f64 = 12.0;
+/// Time step of the default compaction over the explicit limit cell/c_p (-).
+pub const DEFAULT_DT_RATIO: f64 = 20.0;
+
 /// A compaction scene and the indices of its walls in `scene.walls`.
 pub struct CompactionBox {
     pub scene: Scene,
@@ -57,24 +63,37 @@ impl CompactionBox {
     }
 
     /// The README's default compaction (`scripts/compaction.rhai` with its defaults, but
-    /// `count` discs): 2–4 mm, seed 1, E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³, 6 cells
-    /// across ⟨d⟩, dt = the explicit limit cell/c_p (2.37 µs), punch at 2 m/s, no FLIP
-    /// blending.
+    /// `count` discs): 2–4 mm, seed 1, E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³,
+    /// [`DEFAULT_CELLS`] across ⟨d⟩, dt = [`DEFAULT_DT_RATIO`] × the explicit limit cell/c_p
+    /// (23.7 µs), punch at 2 m/s, no FLIP blending.
     pub fn default_elastic(count: usize) -> Result<CompactionBox> {
+        let material =
+            Material::LinearElastic(crate::material::LinearElastic::new(10e6, 0.45, 1000.0)?);
+        CompactionBox::default_with(count, material)
+    }
+
+    /// [`default_elastic`](Self::default_elastic) with another material; the step is the
+    /// same multiple of that material's explicit limit.
+    pub fn default_with(count: usize, material: Material) -> Result<CompactionBox> {
         let spec = crate::generate::PackingSpec {
             count,
             ..Default::default()
         };
         let packing = spec.generate()?;
-        let material =
-            Material::LinearElastic(crate::material::LinearElastic::new(10e6, 0.45, 1000.0)?);
+        let cell = mean_diameter(spec.d_min, spec.d_max) / DEFAULT_CELLS;
         let settings = SolverSettings {
-            dt: 5e-6,
+            dt: DEFAULT_DT_RATIO * cell / material.elastic().p_wave_speed(),
             flip: 0.0,
             ..Default::default()
         };
         CompactionBox::new(
-            &packing, spec.d_min, spec.d_max, 6.0, material, settings, 2.0,
+            &packing,
+            spec.d_min,
+            spec.d_max,
+            DEFAULT_CELLS,
+            material,
+            settings,
+            2.0,
         )
     }
 }

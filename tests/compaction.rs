@@ -29,7 +29,9 @@ fn column(dir: &Path, name: &str) -> Vec<f64> {
         .collect()
 }
 
-/// A small, coarse assembly: 30 discs, 4 cells across the mean diameter.
+/// A small, coarse assembly: 30 discs, 4 cells across the mean diameter, at the explicit
+/// step (the script's default 20× would leave a handful of samples per 0.01 of Φ, too
+/// few for the bin means below).
 fn run(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "scripts/compaction.rhai",
@@ -42,6 +44,8 @@ fn run(out: &Path, extra: &[&str]) -> Output {
         "cells=4.0",
         "--set",
         "phi_max=0.93",
+        "--set",
+        "dt_ratio=1",
     ];
     args.extend_from_slice(extra);
     mpmcd(&args)

@@ -60,23 +60,25 @@ fn shipped_scripts_announce_their_plan() {
     );
 }
 
-/// compaction.rhai's default step is the explicit limit cell/c_p of whatever material and
-/// resolution it is given (the σ–Φ curve is not converged in dt beyond it, docs/
-/// accuracy.md): the plan reports dt / explicit = 1.00 for other E, ν, ρ and cells too,
-/// and an explicit `dt` overrides it.
+/// compaction.rhai's default step is `dt_ratio` (20, docs/accuracy.md's recommendation)
+/// times the explicit limit cell/c_p of whatever material and resolution it is given: the
+/// plan reports dt / explicit = 20.00 for other E, ν, ρ and cells too, `dt_ratio` sets
+/// the multiple, and an explicit `dt` overrides both.
 #[test]
-fn compaction_step_defaults_to_the_explicit_limit_of_its_material() {
-    for sets in [
-        vec![],
-        vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"],
-        vec!["material=plastic", "nu=0.49", "cells=4"],
+fn compaction_step_defaults_to_a_multiple_of_the_explicit_limit_of_its_material() {
+    for (sets, ratio) in [
+        (vec![], "20.00"),
+        (vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"], "20.00"),
+        (vec!["material=plastic", "nu=0.49", "cells=4"], "20.00"),
+        (vec!["cells=6", "dt_ratio=1"], "1.00"),
+        (vec!["nu=0.3", "dt_ratio=3.5"], "3.50"),
     ] {
         let mut args = vec!["scripts/compaction.rhai", "--set", "count=20"];
         for kv in &sets {
             args.extend_from_slice(&["--set", kv]);
         }
         let p = plan(&args);
-        assert!(has(&p, "dt / explicit limit", "1.00"), "{sets:?}: {p}");
+        assert!(has(&p, "dt / explicit limit", ratio), "{sets:?}: {p}");
     }
     let p = plan(&[
         "scripts/compaction.rhai",
@@ -86,7 +88,7 @@ fn compaction_step_defaults_to_the_explicit_limit_of_its_material() {
         "dt=1e-4",
     ]);
     assert!(
-        has(&p, "dt (s)", "1e-4") && !has(&p, "dt / explicit limit", "1.00"),
+        has(&p, "dt (s)", "1e-4") && !has(&p, "dt / explicit limit", "20.00"),
         "{p}"
     );
 }
