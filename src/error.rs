@@ -110,6 +110,19 @@ impl Error {
         )
     }
 
+    /// A short name of a step failure's cause, for the count of retried steps by cause:
+    /// `"NLGS not converged"`, `"Newton not converged"`, `"non-finite value"`, `"point
+    /// volume <= 0"`, `"factorisation failed"`; `None` for other errors.
+    pub fn step_failure_cause(&self) -> Option<String> {
+        match self {
+            Error::NotConverged { solver, .. } => Some(format!("{solver} not converged")),
+            Error::NonFinite { .. } => Some("non-finite value".into()),
+            Error::NonPositiveVolume { .. } => Some("point volume <= 0".into()),
+            Error::Factorization { .. } => Some("factorisation failed".into()),
+            _ => None,
+        }
+    }
+
     /// Shorthand for an out-of-range parameter.
     pub fn range(name: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
         Error::OutOfRange {

@@ -204,6 +204,7 @@ fn run() -> Result<(), ScriptError> {
             steps,
             out_dir,
             stages,
+            retries,
         } => {
             if !cli.quiet {
                 let total: f64 = stages.iter().map(|(_, t)| t).sum();
@@ -213,6 +214,15 @@ fn run() -> Result<(), ScriptError> {
                         .map(|(n, t)| format!("{n} {:.0}%", 100.0 * t / total))
                         .collect();
                     println!("time per stage: {}", parts.join(", "));
+                }
+                if !retries.is_empty() {
+                    let n: u64 = retries.iter().map(|(_, n)| n).sum();
+                    let parts: Vec<String> =
+                        retries.iter().map(|(c, n)| format!("{c} {n}")).collect();
+                    println!(
+                        "step attempts retried with a smaller dt: {n} ({})",
+                        parts.join(", ")
+                    );
                 }
                 match out_dir {
                     Some(d) => println!("done: {steps} steps, output in {}", d.display()),

@@ -56,15 +56,26 @@ fn default_dt_grow_after() -> usize {
 /// the stiffening of coarse particles, whose boundary it keeps from bending, and what
 /// it buys is the compression of the boundary material. On the 30-disc compaction at 2
 /// m/s (relative L2 distance of the σ–Φ curve to the 16-cell run at 1× the explicit
-/// step), 6 cells across at 1× / 3× / 10×: 5.7 / 5.5 / 6.8% at β = 0.1, 9.1 / 6.6 / 5.3%
-/// at β = 0.3; 12 cells at 20×: 6.0% and 4.9%. The confined block of
+/// step, β = 0.3), 6 cells across at 1× / 3× / 10×: 5.3 / 5.4 / 7.1% at β = 0.1, 8.5 /
+/// 6.0 / 5.1% at β = 0.3, 11.7 / 8.6 / 7.0% at β = 0.6; 12 cells at 1× / 20×: 1.8 /
+/// 4.9% at β = 0.3, 3.4 / 4.0% at β = 1 (the larger β makes up for some of the large
+/// step's softening, but is farther off at 1×). The confined block of
 /// tests/boundary_accuracy.rs (uniaxial strain, a square body aligned with the grid,
-/// whose outer nodes only drift and never need to bend) carries 88–89% of the analytic
-/// force at β = 0.17, 90–91.6% at β = 0.3, 95–97% at β = 3 and 98% at β = 10 (1× to 10×
-/// the explicit step); without the penalty 37%. Hence a small β, whose cost falls with
+/// whose outer nodes only drift and never need to bend) carries 87–89% of the analytic
+/// force at β = 0.17, 90–92% at β = 0.3, 97% at β = 3 and 98% at β = 10 (1× to 10× the
+/// explicit step, ε = 0.05 and 0.08); without the penalty 37%. Hence a small β, whose cost falls with
 /// the cell (η ∝ t_c ∝ cell).
 fn default_ghost_penalty() -> f64 {
     0.3
+}
+
+/// Adds `v` to the entry `key` of a list of named totals, or appends it: the lists keep
+/// the order in which their keys were first met.
+pub(crate) fn tally<T: std::ops::AddAssign>(list: &mut Vec<(String, T)>, key: &str, v: T) {
+    match list.iter_mut().find(|(k, _)| k == key) {
+        Some((_, t)) => *t += v,
+        None => list.push((key.to_string(), v)),
+    }
 }
 
 /// Factor by which a reduced time step grows back after `dt_grow_after` easy steps: slow
@@ -396,6 +407,10 @@ pub struct Scene {
     pub current_dt: f64,
     /// Failed attempts retried with a smaller step, over the whole run.
     pub retries_total: u64,
+    /// The same counted by cause ([`crate::Error::step_failure_cause`]), in the order
+    /// first met; for the run's summary. Not in checkpoints: a resumed run counts from
+    /// its resumption.
+    pub retry_causes: Vec<(String, u64)>,
     /// Consecutive steps accepted without a retry (for growing `current_dt` back).
     pub(crate) easy_steps: usize,
     /// `settings.dt` when `current_dt` was last set from it: a changed `settings.dt`
@@ -429,6 +444,7 @@ impl Scene {
             newton_history: Vec::new(),
             current_dt: settings.dt,
             retries_total: 0,
+            retry_causes: Vec::new(),
             easy_steps: 0,
             user_dt: settings.dt,
             solvers: Vec::new(),

@@ -97,6 +97,8 @@ impl Scene {
             dt = (0.5 * dt).max(floor);
             retries += 1;
             self.retries_total += 1;
+            let cause = reason.step_failure_cause().unwrap_or_default();
+            crate::scene::tally(&mut self.retry_causes, &cause, 1);
         };
         // Step size control: keep a reduced step until `dt_grow_after` easy steps.
         if retries > 0 {

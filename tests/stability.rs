@@ -755,6 +755,20 @@ fn failed_step_is_retried_with_half_the_step_and_grows_back() {
         r.dt, r.retries
     );
     assert!(r.retries >= 1, "no retry");
+    // The retries are counted by cause for the run's summary: Newton, since it is the one
+    // capped here (NLGS may add its own if a halved step ends unconverged).
+    let newton = s
+        .retry_causes
+        .iter()
+        .find(|(c, _)| c == "Newton not converged")
+        .map_or(0, |(_, n)| *n);
+    assert!(newton >= 1, "{:?}", s.retry_causes);
+    assert_eq!(
+        s.retry_causes.iter().map(|(_, n)| n).sum::<u64>(),
+        s.retries_total,
+        "{:?}",
+        s.retry_causes
+    );
     // Each retry halves: dt = 3 ms / 2^retries exactly.
     assert_eq!(r.dt, 3e-3 / 2f64.powi(r.retries as i32));
     assert_eq!(s.current_dt, r.dt);

@@ -80,6 +80,8 @@ pub enum Outcome {
         out_dir: Option<PathBuf>,
         /// Wall time per stage (s), in pipeline order.
         stages: Vec<(String, f64)>,
+        /// Failed step attempts retried with a smaller step, by cause, over all scenes.
+        retries: Vec<(String, u64)>,
     },
     Planned,
 }
@@ -558,6 +560,7 @@ fn run_with(
             Ok(Outcome::Finished {
                 steps: sh.scenes.iter().map(|s| s.scene.step_count).sum(),
                 stages: total_stage_times(sh.scenes.iter().map(|s| &s.scene)),
+                retries: total_retry_causes(sh.scenes.iter().map(|s| &s.scene)),
                 out_dir: sh.root_ready.then(|| sh.out_dir.clone()),
             })
         }
@@ -595,10 +598,7 @@ fn total_stage_times<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String
     let mut out: Vec<(String, f64)> = Vec::new();
     for s in scenes {
         for (name, t) in stage_times(s) {
-            match out.iter_mut().find(|(n, _)| *n == name) {
-                Some(e) => e.1 += t,
-                None => out.push((name, t)),
-            }
+            crate::scene::tally(&mut out, &name, t);
         }
     }
     let order = |n: &str| {
@@ -608,6 +608,17 @@ fn total_stage_times<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String
             .unwrap_or(usize::MAX)
     };
     out.sort_by_key(|(n, _)| order(n));
+    out
+}
+
+/// Failed step attempts retried with a smaller step, by cause, summed over `scenes`.
+fn total_retry_causes<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String, u64)> {
+    let mut out = Vec::new();
+    for s in scenes {
+        for (cause, n) in &s.retry_causes {
+            crate::scene::tally(&mut out, cause, *n);
+        }
+    }
     out
 }
 
