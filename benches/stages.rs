@@ -1,6 +1,7 @@
 //! The stages of one step, each timed alone, on a representative scene: a jammed packing
 //! of 60 elastic discs (2–4 mm, `generate::packing`) at the compaction script's
-//! resolution (6 cells across the mean diameter) and time step (the explicit limit, 2.37 µs), compressed by the
+//! resolution (12 cells across the mean diameter) and time step (20× the explicit limit,
+//! 23.7 µs), as `CompactionBox::default_elastic`, compressed by the
 //! top wall at 2 m/s for a few steps so that wall and body–body contacts carry load.
 //!
 //!   cargo bench --bench stages

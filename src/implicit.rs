@@ -83,8 +83,8 @@ const NO_SLOT: u32 = u32::MAX;
 /// 1× / 3× / 10× the explicit step (β = 0.3; 1.99 / 2.14 / 2.35 at β = 3), and the
 /// confined block of tests/boundary_accuracy.rs gained force with the step. With the fixed viscosity the
 /// confined block carries 91.6 / 91.3 / 90.9 / 90.0% of the analytic force at 1× / 3× /
-/// 10× / 30× the explicit step (β = 0.3), and two discs stacked in a box 1601 / 1602 /
-/// 1651 N/m at 1× / 10× / 30× (β = 0.17; 12-cell reference 1594–1605).
+/// 10× / 30× the explicit step (β = 0.3), and two discs stacked in a box 1607 / 1607 /
+/// 1657 N/m at 1× / 10× / 30× (β = 0.3; 12 cells: 1599 / 1602 at 1× / 3×).
 ///
 /// The viscosity scales with the cell (η ∝ t_c ∝ cell), so refining the grid removes it.
 pub const GHOST_BOUNDARY_MASS_FRACTION: f64 = 0.9;
