@@ -183,3 +183,20 @@ fn without_the_ghost_penalty_the_confined_block_is_far_too_soft() {
     );
     assert!(r.ratio[0].1 < 0.8, "{:?}", r.ratio);
 }
+
+/// The ghost penalty is a fixed viscosity (γ = η/h): what it does to the confined block
+/// does not depend on the step. Measured at the default β: F/F_analytic 0.916 / 0.909 at
+/// 1× / 10× the explicit step (ε = 0.05), −0.7%, the large step's own softening. With
+/// a fixed stiffness instead (γ = 0.52 E', the default's value at 1×) it rose to 0.967
+/// at 10× (+5.7%), the drift of the outer nodes being held by γh. Bound 1.5%.
+#[test]
+fn the_ghost_penalty_does_the_same_at_every_step() {
+    let default = mpmcd::SolverSettings::default().ghost_penalty;
+    let f = |mult| squeeze(true, mult, 0.05, default, &[0.05]).ratio[0].1;
+    let (f1, f10) = (f(1.0), f(10.0));
+    println!("confined block, default β: F/F_analytic {f1:.4} at 1×, {f10:.4} at 10×");
+    assert!(
+        (f10 / f1 - 1.0).abs() < 0.015,
+        "F/F_analytic {f1:.4} at 1×, {f10:.4} at 10×"
+    );
+}
