@@ -6,7 +6,9 @@
 //! next to each assert.
 
 mod common;
-use common::{tangent_fd_error, Lcg};
+use common::{
+    asymmetry, node_x, tangent_fd_error, tangent_params, velocity_for_increment, Lcg, TangentDisc,
+};
 use mpmcd::body::Body;
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
@@ -21,40 +23,18 @@ fn law(poisson: f64) -> LinearElastic {
         .with_volumetric(Volumetric::FBar)
 }
 
-fn node_x(n: [i64; 2], cell: f64) -> Vec2 {
-    Vec2::new(n[0] as f64 * cell, n[1] as f64 * cell)
-}
-
-/// Nodal velocities v that give the nodal increments Δu through Δu = h(θv + (1 − θ)vⁿ).
-fn velocity_for_increment(s: &BodySolver, du: &[Vec2], p: &StepParams) -> Vec<Vec2> {
-    du.iter()
-        .zip(&s.v_n)
-        .map(|(d, vn)| (d / p.dt - (1.0 - p.theta) * vn) / p.theta)
-        .collect()
-}
-
 /// With small kinematics the B-bar strain is linear in Δu and the material tangent is
 /// consistent, so the assembled matrix (which couples 6×6 nodes per point through the
 /// projection) is the exact Jacobian, elastic and plastic.
 #[test]
 fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
-    let cell = 3e-3;
-    let center = Vec2::new(0.0305, 0.0297);
-    let radius = 0.012;
+    let disc = TangentDisc::new(DENSITY);
+    let cell = disc.cell;
     let sigma_y = 0.4e6;
-    let body0 = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
     let mut rng = Lcg(7);
     let el = law(0.49);
     let mu = el.shear();
-    // (θ h c_p / cell)² ≫ 1: the stiffness dominates M̂, so the check is on K.
-    let p = StepParams {
-        dt: 3e-4,
-        theta: 0.5,
-        flip: 1.0,
-        kinematics: Kinematics::Small,
-        gravity: Vec2::zeros(),
-        ghost_penalty: 3.0,
-    };
+    let p = tangent_params(Kinematics::Small, 3.0);
     // Deviatoric strain raising q by ~0.3σy from q₀ = 0.95σy, a volumetric part and a
     // quadratic term that makes the volumetric strain vary across the disc (so the
     // projection does something), plus random nodal noise of 10 % of the strain.
@@ -69,24 +49,20 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
             Material::VonMises(VonMises::new(el.clone(), sigma_y, 1e6).unwrap()),
         ),
     ] {
-        let mut body = body0.clone();
-        for q in 0..body.points.len() {
-            body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
-            // Pre-stress: a pressure 1e5 Pa ± 2e4 Pa from point to point (the start
-            // pressure is projected too, a shift independent of Δu) plus the deviator
-            // q₀ = 0.95σy along diag(1, −1).
+        // Pre-stress: a pressure 1e5 Pa ± 2e4 Pa from point to point (the start pressure
+        // is projected too, a shift independent of Δu) plus the deviator q₀ = 0.95σy along
+        // diag(1, −1).
+        let body = disc.prestressed(&mut rng, |rng| {
             let pr = -1e5 + 2e4 * rng.next();
-            body.points.state[q].stress = Sym::new(a0 + pr, -a0 + pr, 0.0, pr);
-        }
+            Sym::new(a0 + pr, -a0 + pr, 0.0, pr)
+        });
         let mut s = BodySolver::default();
         s.particle_to_grid_with(&body, cell, Vec2::zeros(), Volumetric::FBar);
         let du: Vec<Vec2> = s
             .nodes
             .iter()
             .map(|n| {
-                let d = node_x(*n, cell) - center;
-                l * d
-                    + Vec2::new(b * d.x * d.x / (2.0 * radius), b * d.x * d.y / radius)
+                disc.field(&l, b, node_x(*n, cell))
                     + Vec2::new(rng.next(), rng.next()) * (0.1 * e * cell)
             })
             .collect();
@@ -94,12 +70,7 @@ fn fbar_iteration_matrix_is_the_jacobian_of_the_residual() {
         let (err, a) = tangent_fd_error(&body, &mat, &mut s, &v, &p);
         let n = s.ndof();
         let kmax = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let mut asym: f64 = 0.0;
-        for i in 0..n {
-            for j in 0..n {
-                asym = asym.max((a[j * n + i] - a[i * n + j]).abs());
-            }
-        }
+        let asym = asymmetry(&a, n);
         println!("{name}: FD error {err:.2e}, asymmetry {:.2e}", asym / kmax);
         // FD truncation ≲ 1e-12 and round-off ≲ 1e-10 of the entries (see
         // `tangent_fd_error`); a wrong or missing projection term is O(1) of the

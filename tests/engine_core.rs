@@ -4,7 +4,10 @@
 //! is an output of the code itself.
 
 mod common;
-use common::{assembled_stiffness, fd_stiffness, tangent_fd_error, Lcg};
+use common::{
+    assembled_stiffness, asymmetry, fd_stiffness, node_x, tangent_fd_error, tangent_params,
+    velocity_for_increment, Lcg, TangentDisc,
+};
 use mpmcd::body::{Body, Points};
 use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::{LinearElastic, Material, MaterialState, VonMises};
@@ -108,19 +111,6 @@ fn sym_max(a: &Sym) -> f64 {
     [a.xx, a.yy, a.xy, a.zz]
         .iter()
         .fold(0.0f64, |m, x| m.max(x.abs()))
-}
-
-fn node_x(n: [i64; 2], cell: f64) -> Vec2 {
-    Vec2::new(n[0] as f64 * cell, n[1] as f64 * cell)
-}
-
-/// Nodal velocities v that give the prescribed nodal increments Δu through
-/// Δu = h(θv + (1 − θ)vⁿ), i.e. v = (Δu/h − (1 − θ)vⁿ)/θ.
-fn velocity_for_increment(s: &BodySolver, du: &[Vec2], p: &StepParams) -> Vec<Vec2> {
-    du.iter()
-        .zip(&s.v_n)
-        .map(|(d, vn)| (d / p.dt - (1.0 - p.theta) * vn) / p.theta)
-        .collect()
 }
 
 /// The part of the B-spline sums that the engine leaves out: a stencil node with a weight
@@ -416,34 +406,19 @@ fn uniform_strain_patch_test() {
 /// elastic body with the ghost penalty, at a non-uniform increment. The time step makes θ²h²K ~ 100 M so the check is on K.
 #[test]
 fn iteration_matrix_is_the_jacobian_of_the_residual() {
-    let cell = 3e-3;
-    let center = Vec2::new(0.0305, 0.0297);
-    let radius = 0.012;
+    let disc = TangentDisc::new(DENSITY);
+    let cell = disc.cell;
     let sigma_y = 0.4e6;
-    let body0 = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
     let mut rng = Lcg(99);
     let law = elastic_law();
     let mu = law.shear();
-    // (θ h c_p / cell)² ≈ 100: h = 3e-4 s.
-    let p = StepParams {
-        dt: 3e-4,
-        theta: 0.5,
-        flip: 1.0,
-        kinematics: Kinematics::Small,
-        gravity: Vec2::zeros(),
-        ghost_penalty: 3.0,
-    };
+    let p = tangent_params(Kinematics::Small, 3.0);
     // Deviatoric strain along diag(1, −1) raising q by ~0.3σy (from q₀ = 0.95σy along
     // the same direction), a volumetric part, and a quadratic term that makes the strain
-    // vary by ±30 % across the disc (cubic B-splines reproduce the gradient of quadratics
-    // exactly, so this is a genuinely non-uniform but smooth field).
+    // vary by ±30 % across the disc (`TangentDisc::field`).
     let e = 0.3 * sigma_y / (2.0 * 3f64.sqrt() * mu);
     let l = Mat2::new(e + 2e-4, 0.2 * e, 0.1 * e, -e + 2e-4);
     let b = 0.3 * e;
-    let field = |x: Vec2| {
-        let d = x - center;
-        l * d + Vec2::new(b * d.x * d.x / (2.0 * radius), b * d.x * d.y / radius)
-    };
     let a0 = 0.95 * sigma_y / 3f64.sqrt();
     // The material cases without the ghost penalty, whose boundary-node stiffness
     // (~20β(λ + 2μ) on the diagonal) would otherwise dominate the comparison of the
@@ -460,15 +435,15 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
             ghost_penalty: *ghost,
             ..p
         };
-        let mut body = body0.clone();
-        for q in 0..body.points.len() {
-            body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
-            // Pre-stress: pressure 1e5 Pa plus the deviator q₀ = 0.95σy along diag(1, −1).
-            body.points.state[q].stress = Sym::new(a0 - 1e5, -a0 - 1e5, 0.0, -1e5);
-        }
+        // Pre-stress: pressure 1e5 Pa plus the deviator q₀ = 0.95σy along diag(1, −1).
+        let body = disc.prestressed(&mut rng, |_| Sym::new(a0 - 1e5, -a0 - 1e5, 0.0, -1e5));
         let mut s = BodySolver::default();
         s.particle_to_grid(&body, cell, Vec2::zeros());
-        let du: Vec<Vec2> = s.nodes.iter().map(|n| field(node_x(*n, cell))).collect();
+        let du: Vec<Vec2> = s
+            .nodes
+            .iter()
+            .map(|n| disc.field(&l, b, node_x(*n, cell)))
+            .collect();
         let v = velocity_for_increment(&s, &du, &p);
         s.residual(&body, mat, &v, &p);
         if mat.is_plastic() {
@@ -498,12 +473,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
             "stiffness part should dominate: {kmax} vs {mmax}"
         );
         // Associated flow, symmetric consistent tangent: M̂ symmetric to round-off.
-        let mut asym: f64 = 0.0;
-        for i in 0..n {
-            for j in 0..n {
-                asym = asym.max((a[j * n + i] - a[i * n + j]).abs());
-            }
-        }
+        let asym = asymmetry(&a, n);
         assert!(asym < 1e-12 * kmax, "{name}: asymmetry {asym:e}");
         match &k_elastic {
             None => k_elastic = Some(a.clone()),
@@ -534,21 +504,12 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
 /// Delassus operator); the skew rest is of order |σ|/E and of the step's rotation.
 #[test]
 fn finite_kinematics_matrix_is_the_symmetric_part_of_the_jacobian() {
-    let cell = 3e-3;
-    let center = Vec2::new(0.0305, 0.0297);
-    let radius = 0.012;
+    let disc = TangentDisc::new(DENSITY);
+    let cell = disc.cell;
     let sigma_y = 0.4e6;
-    let body0 = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
     let mut rng = Lcg(7);
     let mu = elastic_law().shear();
-    let p = StepParams {
-        dt: 3e-4,
-        theta: 0.5,
-        flip: 1.0,
-        kinematics: Kinematics::Finite,
-        gravity: Vec2::zeros(),
-        ghost_penalty: 0.0,
-    };
+    let p = tangent_params(Kinematics::Finite, 0.0);
     // A rotation of 0.1 rad with a stretch that raises q by ~0.3σy from the pre-stress
     // q₀ = 0.95σy, plus a quadratic part (as in the small-kinematics test above).
     let e = 0.3 * sigma_y / (2.0 * 3f64.sqrt() * mu);
@@ -556,23 +517,19 @@ fn finite_kinematics_matrix_is_the_symmetric_part_of_the_jacobian() {
     let l =
         Mat2::new(cs - 1.0, -sn, sn, cs - 1.0) + Mat2::new(e + 2e-4, 0.2 * e, 0.1 * e, -e + 2e-4);
     let b = 0.3 * e;
-    let field = |x: Vec2| {
-        let d = x - center;
-        l * d + Vec2::new(b * d.x * d.x / (2.0 * radius), b * d.x * d.y / radius)
-    };
     let a0 = 0.95 * sigma_y / 3f64.sqrt();
     for (name, mat) in [
         ("elastic", elastic()),
         ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6)),
     ] {
-        let mut body = body0.clone();
-        for q in 0..body.points.len() {
-            body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
-            body.points.state[q].stress = Sym::new(a0 - 1e5, -a0 - 1e5, 0.3 * a0, -1e5);
-        }
+        let body = disc.prestressed(&mut rng, |_| Sym::new(a0 - 1e5, -a0 - 1e5, 0.3 * a0, -1e5));
         let mut s = BodySolver::default();
         s.particle_to_grid(&body, cell, Vec2::zeros());
-        let du: Vec<Vec2> = s.nodes.iter().map(|n| field(node_x(*n, cell))).collect();
+        let du: Vec<Vec2> = s
+            .nodes
+            .iter()
+            .map(|n| disc.field(&l, b, node_x(*n, cell)))
+            .collect();
         let v = velocity_for_increment(&s, &du, &p);
         let a = assembled_stiffness(&body, &mat, &mut s, &v, &p);
         let fd = fd_stiffness(&body, &mat, &mut s, &v, &p);

@@ -2,9 +2,9 @@
 #![allow(dead_code)]
 
 use mpmcd::body::{Body, Points};
-use mpmcd::implicit::{BodySolver, StepParams};
+use mpmcd::implicit::{BodySolver, Kinematics, StepParams};
 use mpmcd::material::Material;
-use mpmcd::math::Vec2;
+use mpmcd::math::{Mat2, Sym, Vec2};
 
 /// Central finite differences of R(v) on every dof, against the columns of the
 /// assembled M̂ = M + θ²h²K_T. Returns the largest error relative to the largest entry of
@@ -122,5 +122,88 @@ pub fn block(cell: f64, w: f64, h: f64, corner: Vec2, density: f64) -> Body {
         material: 0,
         points,
         surface,
+    }
+}
+
+/// Position (m) of grid node `n` on a grid of `cell` (m).
+pub fn node_x(n: [i64; 2], cell: f64) -> Vec2 {
+    Vec2::new(n[0] as f64 * cell, n[1] as f64 * cell)
+}
+
+/// Nodal velocities v that give the prescribed nodal increments Δu through
+/// Δu = h(θv + (1 − θ)vⁿ), i.e. v = (Δu/h − (1 − θ)vⁿ)/θ.
+pub fn velocity_for_increment(s: &BodySolver, du: &[Vec2], p: &StepParams) -> Vec<Vec2> {
+    du.iter()
+        .zip(&s.v_n)
+        .map(|(d, vn)| (d / p.dt - (1.0 - p.theta) * vn) / p.theta)
+        .collect()
+}
+
+/// The largest |a_ij − a_ji| of a dense n × n matrix.
+pub fn asymmetry(a: &[f64], n: usize) -> f64 {
+    let mut asym: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            asym = asym.max((a[j * n + i] - a[i * n + j]).abs());
+        }
+    }
+    asym
+}
+
+/// Step settings of the tangent checks: h = 3e-4 s, θ = ½, FLIP, no gravity. With
+/// (θ h c_p / cell)² ≈ 100 the stiffness dominates M̂, so the checks are on K.
+pub fn tangent_params(kinematics: Kinematics, ghost_penalty: f64) -> StepParams {
+    StepParams {
+        dt: 3e-4,
+        theta: 0.5,
+        flip: 1.0,
+        kinematics,
+        gravity: Vec2::zeros(),
+        ghost_penalty,
+    }
+}
+
+/// The disc of the tangent checks: radius 12 mm on a 3 mm grid (8 cells across), its
+/// centre off the nodes, 2×2 points per cell.
+pub struct TangentDisc {
+    pub cell: f64,
+    pub center: Vec2,
+    pub radius: f64,
+    pub body: Body,
+}
+
+impl TangentDisc {
+    pub fn new(density: f64) -> TangentDisc {
+        let (cell, center, radius) = (3e-3, Vec2::new(0.0305, 0.0297), 0.012);
+        let body = Body::disc(0, 0, density, center, radius, cell, 2, Vec2::zeros()).unwrap();
+        TangentDisc {
+            cell,
+            center,
+            radius,
+            body,
+        }
+    }
+
+    /// A smooth, non-uniform increment: l·d + b (d_x²/(2r), d_x d_y/r) with d = x − centre
+    /// (m). Cubic B-splines reproduce the gradient of quadratics exactly, so the field is
+    /// non-uniform (by ±b/|l| across the disc) but carries no interpolation error.
+    pub fn field(&self, l: &Mat2, b: f64, x: Vec2) -> Vec2 {
+        let d = x - self.center;
+        l * d
+            + Vec2::new(
+                b * d.x * d.x / (2.0 * self.radius),
+                b * d.x * d.y / self.radius,
+            )
+    }
+
+    /// A copy of the disc whose points have random velocities (up to 0.05 m/s per
+    /// component, from `rng`) and the pre-stress `stress(rng)` (Pa), point by point.
+    pub fn prestressed(&self, rng: &mut Lcg, mut stress: impl FnMut(&mut Lcg) -> Sym) -> Body {
+        let mut body = self.body.clone();
+        for q in 0..body.points.len() {
+            body.points.velocity[q] = Vec2::new(rng.next(), rng.next()) * 0.05;
+            body.points.state[q].stress = stress(rng);
+        }
+        body
     }
 }
