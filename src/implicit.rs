@@ -75,7 +75,7 @@ const NO_SLOT: u32 = u32::MAX;
 /// Acting on the increment, it is a viscosity: its force γ Δ³Δu is γh Δ³v. So γ is set
 /// from a fixed viscosity, γ = η/h with η = β E' t_c, E' = E/(1 − ν²) and t_c =
 /// [`ghost_time`], and the penalty does the same at every step. With a fixed stiffness
-/// instead (γ = β E', until session 5 of the project), what it did grew with the step:
+/// instead (γ = β E', the former penalty), what it did grew with the step:
 /// the outer nodes' drift per step is held by γ, the drift over a loading by γh, and the
 /// penalty also resists the legitimate non-quadratic deformation of a coarse particle's
 /// boundary (a contact flattening a disc 6 cells across) by γh. A coarse compaction then
