@@ -407,7 +407,6 @@ fn uniform_strain_patch_test() {
 #[test]
 fn iteration_matrix_is_the_jacobian_of_the_residual() {
     let disc = TangentDisc::new(DENSITY);
-    let cell = disc.cell;
     let sigma_y = 0.4e6;
     let mut rng = Lcg(99);
     let law = elastic_law();
@@ -437,14 +436,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
         };
         // Pre-stress: pressure 1e5 Pa plus the deviator q₀ = 0.95σy along diag(1, −1).
         let body = disc.prestressed(&mut rng, |_| Sym::new(a0 - 1e5, -a0 - 1e5, 0.0, -1e5));
-        let mut s = BodySolver::default();
-        s.particle_to_grid(&body, cell, Vec2::zeros());
-        let du: Vec<Vec2> = s
-            .nodes
-            .iter()
-            .map(|n| disc.field(&l, b, node_x(*n, cell)))
-            .collect();
-        let v = velocity_for_increment(&s, &du, &p);
+        let (mut s, v) = disc.on_grid(&body, &l, b, &p);
         s.residual(&body, mat, &v, &p);
         if mat.is_plastic() {
             // The regime is the intended one: every point yields, with its trial yield
@@ -505,7 +497,6 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
 #[test]
 fn finite_kinematics_matrix_is_the_symmetric_part_of_the_jacobian() {
     let disc = TangentDisc::new(DENSITY);
-    let cell = disc.cell;
     let sigma_y = 0.4e6;
     let mut rng = Lcg(7);
     let mu = elastic_law().shear();
@@ -523,14 +514,7 @@ fn finite_kinematics_matrix_is_the_symmetric_part_of_the_jacobian() {
         ("von Mises H = 1 MPa", von_mises(sigma_y, 1e6)),
     ] {
         let body = disc.prestressed(&mut rng, |_| Sym::new(a0 - 1e5, -a0 - 1e5, 0.3 * a0, -1e5));
-        let mut s = BodySolver::default();
-        s.particle_to_grid(&body, cell, Vec2::zeros());
-        let du: Vec<Vec2> = s
-            .nodes
-            .iter()
-            .map(|n| disc.field(&l, b, node_x(*n, cell)))
-            .collect();
-        let v = velocity_for_increment(&s, &du, &p);
+        let (mut s, v) = disc.on_grid(&body, &l, b, &p);
         let a = assembled_stiffness(&body, &mat, &mut s, &v, &p);
         let fd = fd_stiffness(&body, &mat, &mut s, &v, &p);
         let n = s.ndof();

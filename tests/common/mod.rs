@@ -196,6 +196,26 @@ impl TangentDisc {
             )
     }
 
+    /// `body` (this disc, pre-stressed) on its grid (standard volumetric strain), and the
+    /// nodal velocity whose increment is [`field`](Self::field)`(l, b, ·)` at every node.
+    pub fn on_grid(
+        &self,
+        body: &Body,
+        l: &Mat2,
+        b: f64,
+        p: &StepParams,
+    ) -> (BodySolver, Vec<Vec2>) {
+        let mut s = BodySolver::default();
+        s.particle_to_grid(body, self.cell, Vec2::zeros());
+        let du: Vec<Vec2> = s
+            .nodes
+            .iter()
+            .map(|n| self.field(l, b, node_x(*n, self.cell)))
+            .collect();
+        let v = velocity_for_increment(&s, &du, p);
+        (s, v)
+    }
+
     /// A copy of the disc whose points have random velocities (up to 0.05 m/s per
     /// component, from `rng`) and the pre-stress `stress(rng)` (Pa), point by point.
     pub fn prestressed(&self, rng: &mut Lcg, mut stress: impl FnMut(&mut Lcg) -> Sym) -> Body {
