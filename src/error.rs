@@ -101,18 +101,13 @@ impl Error {
     /// a non-finite value, an inverted point, a matrix that lost positive definiteness:
     /// all shrink with h since M̂ = M + θ²h²K → M).
     pub fn is_step_failure(&self) -> bool {
-        matches!(
-            self,
-            Error::NotConverged { .. }
-                | Error::NonFinite { .. }
-                | Error::NonPositiveVolume { .. }
-                | Error::Factorization { .. }
-        )
+        self.step_failure_cause().is_some()
     }
 
     /// A short name of a step failure's cause, for the count of retried steps by cause:
     /// `"NLGS not converged"`, `"Newton not converged"`, `"non-finite value"`, `"point
-    /// volume <= 0"`, `"factorisation failed"`; `None` for other errors.
+    /// volume <= 0"`, `"factorisation failed"`; `None` for other errors (those that are
+    /// not [step failures](Self::is_step_failure): one list of the variants for both).
     pub fn step_failure_cause(&self) -> Option<String> {
         match self {
             Error::NotConverged { solver, .. } => Some(format!("{solver} not converged")),
