@@ -40,7 +40,7 @@ fn packed_scene() -> Scene {
 fn params(s: &Scene) -> StepParams {
     StepParams {
         dt: s.settings.dt,
-        theta: s.settings.theta,
+        theta: s.theta_at(s.settings.dt),
         flip: s.settings.flip,
         kinematics: s.settings.kinematics,
         gravity: s.gravity,

@@ -27,25 +27,34 @@ let friction = param("friction", 0.0);     // Coulomb coefficient, discs and wal
 let phi_start = param("phi_start", 0.9);   // packing stops at jamming or at this fraction
 let phi_max = param("phi_max", 0.97);      // final packing fraction
 let cells = param("cells", 12.0);          // cells across the mean diameter
-let dt_ratio = param("dt_ratio", 20.0);    // time step over the explicit limit (-)
+let wall_step = param("wall_step", 0.2);  // top-wall travel per step (cells), sets the default dt
+let dt_ratio = param("dt_ratio", 0.0);    // if > 0: dt = dt_ratio × the explicit limit instead
 if d_min <= 0.0 || d_max < d_min {
     throw `d_min = ${d_min} m and d_max = ${d_max} m: need 0 < d_min <= d_max`;
 }
-if dt_ratio <= 0.0 {
-    throw `dt_ratio = ${dt_ratio}: allowed > 0 (time step over the explicit limit)`;
+if dt_ratio < 0.0 {
+    throw `dt_ratio = ${dt_ratio}: allowed >= 0 (time step over the explicit limit; 0: from wall_step)`;
 }
-// Time step (s). Default: `dt_ratio` × the explicit limit cell/c_p of the discs'
-// material, with c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν))) the P-wave speed; the implicit
-// scheme is stable far beyond it. 12 cells at 20× (23.7 µs with the defaults) is the
-// recommendation of docs/accuracy.md: on 30 discs its σ–Φ curve is 5% from the 16-cell
-// curve at the explicit step, closer than 6 cells at the explicit step (9%), in half its
-// run time. (Out-of-range E, ν, ρ or cells leave the default at 5 µs so that the
-// engine's own check names the bad parameter.)
+if wall_step <= 0.0 {
+    throw `wall_step = ${wall_step}: allowed > 0 (cells of top-wall travel per step)`;
+}
+if speed <= 0.0 {
+    throw `speed = ${speed}: allowed > 0 (m/s)`;
+}
+// Time step (s). Default: the top wall travels `wall_step` cells per step, dt =
+// wall_step · cell / speed, so a slow wall gets a long step and the run takes about as
+// many steps at any speed (0.2 cells: 24 µs at 2 m/s, 19.5× the explicit limit cell/c_p;
+// 2.4 ms at 0.02 m/s). The implicit scheme with the automatic θ is stable and accurate
+// far beyond the explicit limit (docs/accuracy.md, "Time-step independence").
+// `dt_ratio` > 0 sets dt = dt_ratio · cell/c_p instead, c_p = sqrt(E(1−ν)/(ρ(1+ν)(1−2ν)))
+// the P-wave speed. (Out-of-range E, ν, ρ or cells leave the default at 5 µs so that
+// the engine's own check names the bad parameter.)
 let valid = E > 0.0 && rho > 0.0 && nu > -1.0 && nu < 0.5 && cells > 0.0;
 let c_p = if valid { (E * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt() } else { 0.0 };
 // Number-mean diameter of the d⁻² law: ⟨d⟩ = ln(d_max/d_min) / (1/d_min − 1/d_max).
 let d_mean = if d_max > d_min { (d_max / d_min).ln() / (1.0 / d_min - 1.0 / d_max) } else { d_min };
-let dt = param("dt", if valid { dt_ratio * d_mean / cells / c_p } else { 5.0e-6 });
+let dt_default = if !valid { 5.0e-6 } else if dt_ratio > 0.0 { dt_ratio * d_mean / cells / c_p } else { wall_step * d_mean / cells / speed };
+let dt = param("dt", dt_default);
 let vtk_every = param("vtk_every", 0.01);  // packing-fraction interval between snapshots
 let compare = param("compare", false);     // the four materials of Figs. 3–5
 
@@ -92,7 +101,7 @@ for run in runs {
     } else {
         elastic(#{ young: E, poisson: nu, density: rho })
     };
-    let settings = #{ cell: d_mean / cells, dt: dt, flip: 0.0, friction: friction };
+    let settings = #{ cell: d_mean / cells, dt: dt, friction: friction };
     if compare {
         settings.name = run.name;
     }

@@ -15,7 +15,7 @@ let N = param("N", 5);                  // number of discs
 let g = param("g", 9.81);               // gravity (m/s²), pointing down
 let cells = param("cells", 8);          // cells across a diameter
 let dt = param("dt", 1.0e-4);           // time step (s)
-let theta = param("theta", 0.5);        // Moreau–Jean θ (0.5: no numerical damping)
+let theta = param("theta", "auto");     // Moreau–Jean θ: "auto" (θ(h) = ½ + ½h/(h + t_e)) or a number in [0.5, 1]
 // Tolerated boundary overlap (cells). The column needs ~0.01 to settle: with the
 // default (0.001) the small disc–disc overlaps that the contact nodes cannot remove are
 // pushed out every step and the discs are pumped into bouncing (tests/contact.rs,
@@ -25,8 +25,10 @@ let t_end = param("t_end", 0.3);        // simulated time (s)
 let vtk_every = param("vtk_every", 0.01); // time between VTK snapshots (s)
 
 let mat = elastic(#{ young: E, poisson: nu, density: rho });
-// PIC transfer (flip: 0) damps the column's ringing after gravity is switched on.
-let s = scene(#{ cell: D / cells, dt: dt, theta: theta, flip: 0.0,
+// The automatic θ damps what the step cannot resolve (contact chatter, the grid's
+// elastic modes), so the column comes to rest: the bottom-wall force stays within 0.5%
+// of the weight over the last tenth of the run (tests/contact.rs).
+let s = scene(#{ cell: D / cells, dt: dt, theta: theta,
                  gravity: [0.0, -g], contact_slop: slop });
 let R = D / 2.0;
 let weight = 0.0;

@@ -41,7 +41,10 @@ let mat = if yield_stress > 0.0 {
 } else {
     elastic(#{ young: E, poisson: nu, density: rho })
 };
-// PIC (flip 0) damps the disc's vibrations so that it comes to rest after release.
+// PIC (flip 0) damps the free disc's vibrations so that it comes to rest after release:
+// a numerical damping of a fraction of the velocity at every step, so its strength
+// depends on dt (docs/scripting.md, `flip`); the automatic θ alone barely damps the
+// disc's slow modes.
 let s = scene(#{ cell: D / cells, dt: dt, flip: 0.0 });
 let disc = s.add_disc(#{ center: [0.0, D / 2.0], radius: D / 2.0, material: mat });
 let bottom = s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0] });

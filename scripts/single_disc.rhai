@@ -46,7 +46,7 @@ for run in runs {
     } else {
         elastic(#{ young: E, poisson: nu, density: rho })
     };
-    let settings = #{ cell: D / cells, dt: dt, flip: 0.0 };
+    let settings = #{ cell: D / cells, dt: dt };
     if fig1 {
         settings.name = run.name;
     }

@@ -19,8 +19,7 @@ let t_end = param("t_end", 5.0e-3);     // simulated time (s): approach, contact
 let vtk_every = param("vtk_every", 2.5e-4); // time between VTK snapshots (s)
 
 let mat = elastic(#{ young: E, poisson: nu, density: rho });
-// PIC transfer (flip: 0) as in single_disc.rhai: it damps the grid-scale noise.
-let s = scene(#{ cell: D / cells, dt: dt, flip: 0.0 });
+let s = scene(#{ cell: D / cells, dt: dt });
 let R = D / 2.0;
 let a = s.add_disc(#{ center: [-R - gap / 2.0, 0.0], radius: R, material: mat, velocity: [speed, 0.0] });
 let b = s.add_disc(#{ center: [R + gap / 2.0, 0.0], radius: R, material: mat });

@@ -83,7 +83,7 @@ impl CompactionBox {
         let cell = mean_diameter(spec.d_min, spec.d_max) / DEFAULT_CELLS;
         let settings = SolverSettings {
             dt: DEFAULT_DT_RATIO * cell / material.elastic().p_wave_speed(),
-            flip: 0.0,
+            flip: 1.0,
             ..Default::default()
         };
         CompactionBox::new(

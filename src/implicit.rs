@@ -1109,6 +1109,7 @@ impl BodySolver {
     /// boundary markers.
     pub fn grid_to_particle(&self, body: &mut Body, v: &[Vec2], p: &StepParams, cell: f64) {
         let du = self.increment(v, p);
+        let spin = self.spin_correction(body, p);
         let pts = &mut body.points;
         for q in 0..pts.len() {
             let st = &self.stencils[q];
@@ -1125,14 +1126,15 @@ impl BodySolver {
                 }
             }
             pts.velocity[q] = p.flip * (pts.velocity[q] + dvp) + (1.0 - p.flip) * vp;
+            let dx = dx + spin.offset(&pts.position[q]);
             pts.position[q] += dx;
             pts.displacement[q] += dx;
             // F-bar: the projected J̄ (the volume change the stress saw), which keeps the
             // body's total volume Σ V J exactly and each point's volume in step with its
-            // pressure.
+            // pressure. Both carry the spin correction's det(I + G + A)/det(I + G).
             pts.volume[q] *= match &self.fbar {
-                None => (Mat2::identity() + self.grad_du[q]).determinant(),
-                Some(pr) => pr.jbar[q],
+                None => (Mat2::identity() + self.grad_du[q] + spin.a).determinant(),
+                Some(pr) => pr.jbar[q] * spin.volume_factor(&self.grad_du[q]),
             };
             pts.state[q] = self.trial[q];
         }
@@ -1141,8 +1143,83 @@ impl BodySolver {
         // closes exactly the gap its marker closes.
         for x in body.surface.iter_mut() {
             if let Some(w) = NodeWeights::at(self, x, cell) {
-                *x += w.interpolate(&du);
+                *x += w.interpolate(&du) + spin.offset(x);
             }
+        }
+    }
+
+    /// The body's rigid spin over the step and the correction that integrates it exactly
+    /// (see [`SpinCorrection`]), for small kinematics only (finite kinematics measures the
+    /// stretch of I + ∇Δu, so its material resists it): φ = Σ_q V_q ½(G_yx − G_xy)_q / Σ V_q,
+    /// the volume average of the points' rotation increments G = ∇Δu (rad), about the
+    /// points' centroid c = Σ V_q x_q / Σ V_q (m).
+    fn spin_correction(&self, body: &Body, p: &StepParams) -> SpinCorrection {
+        if p.kinematics != Kinematics::Small {
+            return SpinCorrection::none();
+        }
+        let pts = &body.points;
+        let (mut vol, mut phi, mut c) = (0.0, 0.0, Vec2::zeros());
+        for (q, g) in self.grad_du.iter().enumerate().take(pts.len()) {
+            let v = pts.volume[q];
+            vol += v;
+            phi += v * 0.5 * (g[(1, 0)] - g[(0, 1)]);
+            c += v * pts.position[q];
+        }
+        if !(vol > 0.0) {
+            return SpinCorrection::none();
+        }
+        SpinCorrection::new(phi / vol, c / vol)
+    }
+}
+
+/// Exact integration of a body's rigid spin over a step.
+///
+/// The position update x ← x + Δu moves points along straight lines. For a body turning
+/// by φ in the step (Δu = φ k × (x − c)) that is the map I + φJ (J the 90° rotation), a
+/// rotation combined with a uniform stretch by √(1 + φ²): the body would grow by the area
+/// fraction φ² per step, and with it its volume V ← det(I + ∇Δu)V (Eq. 4), without any
+/// stress to resist it. The correction replaces the linearised rotation by the rotation
+/// R(φ): every point and boundary marker is moved by A (x − c) more, A = R(φ) − I − φJ,
+/// and the volume ratio is det(I + ∇Δu + A). A rigid turn then keeps every volume; a
+/// deformation without spin (φ = 0) is unchanged; A = O(φ²), so the strain increment
+/// sym ∇Δu that the material sees is left as it is.
+#[derive(Clone, Copy, Debug)]
+struct SpinCorrection {
+    /// A = R(φ) − I − φJ (-).
+    a: Mat2,
+    /// The centre c (m).
+    center: Vec2,
+}
+
+impl SpinCorrection {
+    fn none() -> Self {
+        SpinCorrection {
+            a: Mat2::zeros(),
+            center: Vec2::zeros(),
+        }
+    }
+
+    /// The correction of a spin by `phi` (rad) about `center` (m).
+    fn new(phi: f64, center: Vec2) -> Self {
+        let (s, c) = phi.sin_cos();
+        SpinCorrection {
+            a: Mat2::new(c - 1.0, phi - s, s - phi, c - 1.0),
+            center,
+        }
+    }
+
+    /// The extra displacement A (x − c) of the point `x` (m).
+    fn offset(&self, x: &Vec2) -> Vec2 {
+        self.a * (x - self.center)
+    }
+
+    /// det(I + G + A)/det(I + G) for a point gradient G = ∇Δu (-).
+    fn volume_factor(&self, g: &Mat2) -> f64 {
+        let base = (Mat2::identity() + g).determinant();
+        if base > 0.0 {
+            (Mat2::identity() + g + self.a).determinant() / base
+        } else {
+            1.0
         }
     }
 }

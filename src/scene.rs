@@ -18,8 +18,11 @@ use crate::wall::Wall;
 pub struct SolverSettings {
     /// Time step h (s).
     pub dt: f64,
-    /// θ of the Moreau–Jean scheme, in [0.5, 1] (0.5: no numerical dissipation).
-    pub theta: f64,
+    /// θ of the Moreau–Jean scheme, in [0.5, 1] (0.5: no numerical dissipation), or
+    /// `None` (the default) for [`auto_theta`]: θ(h) = ½ + ½ h/(h + t_e) with t_e the
+    /// explicit step, which damps what the step cannot resolve and tends to ½ as h → 0.
+    #[serde(default)]
+    pub theta: Option<f64>,
     /// FLIP fraction of the particle velocity update, in [0, 1] (1: FLIP, 0: PIC).
     pub flip: f64,
     pub kinematics: Kinematics,
@@ -82,6 +85,29 @@ pub(crate) fn tally<T: std::ops::AddAssign>(list: &mut Vec<(String, T)>, key: &s
 /// enough that a step that just failed at h is not tried again at h right away (1.5² > 2
 /// takes two growths to exceed the failed size).
 pub const DT_GROWTH: f64 = 1.5;
+/// The automatic θ of the Moreau–Jean scheme for a step h (s) and the explicit step t_e
+/// (s): θ = ½ + ½ h/(h + t_e), in (½, 1).
+///
+/// The θ-scheme multiplies an undamped mode of frequency ω by a factor that tends to
+/// −(1 − θ)/θ as ωh → ∞: with θ = ½ the modes the step cannot resolve (ωh ≫ 1: the
+/// grid's elastic modes, of ω up to ≈ 2/t_e, and the chatter of contacts) ring at full
+/// amplitude, sign alternating each step, forever. At steps of many t_e this pumps
+/// spurious motion into a packing; with the straight-line position update x ← x + Δu a
+/// body spinning by ωh per step also gains the area fraction (ωh)² per step that no
+/// stress resists. With θ(h) the amplification of those modes tends to (1 − θ)/θ = t_e/(2h + t_e), so
+/// h ≫ t_e gives backward Euler (θ → 1, L-stable), while as h → 0, θ − ½ ≈ h/(2 t_e)
+/// is of the order of h: the numerical damping of a resolved mode, ζ ≈ (θ − ½) ωh/2,
+/// vanishes like h², and the scheme stays second-order accurate.
+pub fn auto_theta(dt: f64, explicit_step: f64) -> f64 {
+    if !(explicit_step.is_finite() && explicit_step > 0.0) {
+        return 1.0;
+    }
+    if !dt.is_finite() {
+        return 1.0;
+    }
+    0.5 + 0.5 * dt / (dt + explicit_step)
+}
+
 /// Fewest cells across a body that [`Scene::check`] accepts without a warning.
 pub const MIN_CELLS_ACROSS: f64 = 4.0;
 /// Most cells a point or wall may travel in one step before [`Scene::check`] warns.
@@ -94,7 +120,7 @@ impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
             dt: 1e-5,
-            theta: 0.5,
+            theta: None,
             flip: 1.0,
             kinematics: Kinematics::Small,
             newton_tolerance: 1e-8,
@@ -131,13 +157,9 @@ impl SolverSettings {
         if self.dt_grow_after == 0 {
             return Err(Error::range("dt_grow_after", 0, "allowed 1 or more steps"));
         }
-        check_range(
-            "theta",
-            self.theta,
-            Some((0.5, true)),
-            Some((1.0, true)),
-            "",
-        )?;
+        if let Some(theta) = self.theta {
+            check_range("theta", theta, Some((0.5, true)), Some((1.0, true)), "")?;
+        }
         check_range("flip", self.flip, Some((0.0, true)), Some((1.0, true)), "")?;
         check_range(
             "ghost_penalty",
@@ -566,12 +588,25 @@ impl Scene {
     pub(crate) fn step_params(&self, dt: f64) -> StepParams {
         StepParams {
             dt,
-            theta: self.settings.theta,
+            theta: self.theta_at(dt),
             flip: self.settings.flip,
             kinematics: self.settings.kinematics,
             gravity: self.gravity,
             ghost_penalty: self.settings.ghost_penalty,
         }
+    }
+
+    /// θ of a step of `dt` (s): the fixed `settings.theta`, or [`auto_theta`] with the
+    /// scene's explicit limit [`Scene::explicit_limit`] (θ = 1 without materials).
+    pub fn theta_at(&self, dt: f64) -> f64 {
+        self.settings.theta.unwrap_or_else(|| {
+            let t_e = if self.max_wave_speed() > 0.0 {
+                self.explicit_limit()
+            } else {
+                f64::INFINITY
+            };
+            auto_theta(dt, t_e)
+        })
     }
 
     /// Sizes of the per-body systems: (mean unknowns, largest unknowns, mean half-bandwidth).

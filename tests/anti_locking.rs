@@ -206,7 +206,16 @@ fn uniform_strain_gives_the_standard_stress_with_fbar() {
         }
         let exact = stress_of(&el, &(0.5 * (l + l.transpose())));
         let scale = sym_max(&exact);
-        let det = (Mat2::identity() + l).determinant();
+        // Small kinematics integrates the body's mean spin φ = ½(L_yx − L_xy) exactly:
+        // the volume ratio is det(I + L + A), A = R(φ) − I − φJ (implicit::SpinCorrection).
+        let a = if kinematics == Kinematics::Small {
+            let phi = 0.5 * (l[(1, 0)] - l[(0, 1)]);
+            let (sn, cs) = phi.sin_cos();
+            Mat2::new(cs - 1.0, phi - sn, sn - phi, cs - 1.0)
+        } else {
+            Mat2::zeros()
+        };
+        let det = (Mat2::identity() + l + a).determinant();
         for q in 0..body.points.len() {
             let (a, b) = (&out[0].points, &out[1].points);
             let d = a.state[q].stress.sub(&b.state[q].stress);

@@ -135,6 +135,24 @@ fn dropped_gradient(body: &Body, s: &BodySolver, cell: f64, du: impl Fn(Vec2) ->
         .collect()
 }
 
+/// The spin correction of a uniform increment gradient `l` on `body` (see the patch test).
+fn spin_correction(kinematics: Kinematics, l: &Mat2, body: &Body) -> (Mat2, Vec2) {
+    if kinematics != Kinematics::Small {
+        return (Mat2::zeros(), Vec2::zeros());
+    }
+    let phi = 0.5 * (l[(1, 0)] - l[(0, 1)]);
+    let (sn, cs) = phi.sin_cos();
+    let pts = &body.points;
+    let vol: f64 = pts.volume.iter().sum();
+    let c = pts
+        .position
+        .iter()
+        .zip(&pts.volume)
+        .fold(Vec2::zeros(), |acc, (x, v)| acc + *v * x)
+        / vol;
+    (Mat2::new(cs - 1.0, phi - sn, sn - phi, cs - 1.0), c)
+}
+
 // ---------------------------------------------------------------------------------------
 // 1. Rigid translation
 // ---------------------------------------------------------------------------------------
@@ -378,10 +396,14 @@ fn uniform_strain_patch_test() {
                 }
                 let x0 = body.points.position.clone();
                 let vol0 = body.points.volume.clone();
+                // Small kinematics integrates the body's mean spin exactly: points move by
+                // A (x − c̄) more and the volume ratio is det(I + L + A), A = R(φ) − I − φJ,
+                // φ = ½(L_yx − L_xy), c̄ the points' centroid (implicit::SpinCorrection).
+                let (a, cbar) = spin_correction(kinematics, &l, &body);
                 s.grid_to_particle(&mut body, &v, &p, cell);
-                let det = f.determinant();
+                let det = (f + a).determinant();
                 for q in 0..body.points.len() {
-                    let exact = u0 + l * (x0[q] - c);
+                    let exact = u0 + l * (x0[q] - c) + a * (x0[q] - cbar);
                     // Σ N_I Δu_I with |Δu_I| ~ 1e-4 m: exact to ~1e-15 relative.
                     let e = (body.points.displacement[q] - exact).norm() / exact.norm();
                     assert!(e < 1e-12, "displacement error {e:e}");
@@ -715,11 +737,18 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
                 s.grid_to_particle(&mut body, &v, &p, cell);
             }
             // Points end on the exact 90° rotation: x − c → (−(y − c_y), x − c_x).
-            // N = 200 rotations, each exact to ~1e-16 relative: 1e-12 of the radius.
+            // Finite kinematics: N = 200 rotations, each exact to ~1e-16 relative: 1e-12
+            // of the radius. Small kinematics adds the spin correction A (x − c̄) of
+            // implicit::SpinCorrection, which takes the increment's skew part φ = sin dα as
+            // a linearised turn: |A| ≤ φ² per step, so at most N dα² of the radius.
+            let tol = match kinematics {
+                Kinematics::Finite => 1e-12,
+                Kinematics::Small => n_steps as f64 * dalpha * dalpha,
+            };
             for (x, x0) in body.points.position.iter().zip(&x0) {
                 let d0 = x0 - center;
                 let exact = center + Vec2::new(-d0.y, d0.x);
-                assert!((x - exact).norm() < 1e-12 * radius);
+                assert!((x - exact).norm() < tol * radius, "{kinematics:?}: {:e}", (x - exact).norm() / radius);
             }
             let vm = body
                 .points

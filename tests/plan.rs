@@ -60,25 +60,35 @@ fn shipped_scripts_announce_their_plan() {
     );
 }
 
-/// compaction.rhai's default step is `dt_ratio` (20, docs/accuracy.md's recommendation)
-/// times the explicit limit cell/c_p of whatever material and resolution it is given: the
-/// plan reports dt / explicit = 20.00 for other E, ν, ρ and cells too, `dt_ratio` sets
-/// the multiple, and an explicit `dt` overrides both.
+/// compaction.rhai's default step follows from the wall speed: the top wall travels
+/// `wall_step` (0.2) cells per step, dt = wall_step · cell / speed, so the plan's
+/// dt / explicit limit is wall_step · c_p / speed for any material, resolution and speed
+/// (c_p the P-wave speed); `dt_ratio` > 0 sets the multiple of the explicit limit
+/// instead, and an explicit `dt` overrides both.
 #[test]
-fn compaction_step_defaults_to_a_multiple_of_the_explicit_limit_of_its_material() {
+fn compaction_step_follows_the_wall_speed_or_a_multiple_of_the_explicit_limit() {
+    let c_p = |e: f64, nu: f64, rho: f64| (e * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt();
     for (sets, ratio) in [
-        (vec![], "20.00"),
-        (vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"], "20.00"),
-        (vec!["material=plastic", "nu=0.49", "cells=4"], "20.00"),
-        (vec!["cells=6", "dt_ratio=1"], "1.00"),
-        (vec!["nu=0.3", "dt_ratio=3.5"], "3.50"),
+        (vec![], 0.2 * c_p(10e6, 0.45, 1000.0) / 2.0),
+        (vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"], 0.2 * c_p(1e8, 0.3, 1500.0) / 2.0),
+        (vec!["speed=0.02", "nu=0.49", "cells=4"], 0.2 * c_p(10e6, 0.49, 1000.0) / 0.02),
+        (vec!["wall_step=0.05", "speed=0.5"], 0.05 * c_p(10e6, 0.45, 1000.0) / 0.5),
+        (vec!["cells=6", "dt_ratio=1"], 1.0),
+        (vec!["nu=0.3", "dt_ratio=3.5"], 3.5),
     ] {
         let mut args = vec!["scripts/compaction.rhai", "--set", "count=20"];
         for kv in &sets {
             args.extend_from_slice(&["--set", kv]);
         }
         let p = plan(&args);
-        assert!(has(&p, "dt / explicit limit", ratio), "{sets:?}: {p}");
+        let got: f64 = p
+            .lines()
+            .find(|l| l.trim_start().starts_with("dt / explicit limit"))
+            .and_then(|l| l.split_whitespace().last())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{sets:?}: {p}"));
+        // The plan prints two decimals: half a unit of the last one.
+        assert!((got - ratio).abs() <= 0.005 + 1e-9 * ratio, "{sets:?}: expected {ratio:.3}, {p}");
     }
     let p = plan(&[
         "scripts/compaction.rhai",
@@ -87,10 +97,7 @@ fn compaction_step_defaults_to_a_multiple_of_the_explicit_limit_of_its_material(
         "--set",
         "dt=1e-4",
     ]);
-    assert!(
-        has(&p, "dt (s)", "1e-4") && !has(&p, "dt / explicit limit", "20.00"),
-        "{p}"
-    );
+    assert!(has(&p, "dt (s)", "1e-4"), "{p}");
 }
 
 fn disc_scene(material: Material) -> Scene {

@@ -113,6 +113,9 @@ fn newton_converges_quadratically_in_the_plastic_regime() {
             .map(|st| st.eq_plastic_strain)
             .collect();
         s.settings.dt = 1e-3;
+        // θ = ½ as the rate bound below was measured with; the rate is a property of the
+        // tangent, which θ only scales (M + θ²h²K).
+        s.settings.theta = Some(0.5);
         s.settings.newton_tolerance = 1e-12;
         s.settings.newton_max_iterations = 25;
         s.settings.contact.tolerance = 1e-12;

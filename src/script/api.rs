@@ -260,7 +260,18 @@ fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
     };
     let mut s = SolverSettings {
         dt: f64_req(map, "dt", "scene(#{ … })")?,
-        theta: f64_or(map, "theta", d.theta)?,
+        theta: match map.get("theta") {
+            None => d.theta,
+            Some(v) if v.clone().into_string().ok().as_deref() == Some("auto") => None,
+            Some(v) => match as_f64(v, "theta") {
+                Ok(t) => Some(t),
+                Err(_) => {
+                    return err(format!(
+                        "`theta` must be a number in [0.5, 1] or \"auto\", got {v}"
+                    ))
+                }
+            },
+        },
         flip: f64_or(map, "flip", d.flip)?,
         kinematics: kin,
         newton_tolerance: f64_or(map, "newton_tolerance", d.newton_tolerance)?,
@@ -379,6 +390,13 @@ fn plan_details(s: &Scene) -> Vec<(String, String)> {
     d.push((
         "dt / explicit limit cell/c_p".into(),
         format!("{:.2}", s.settings.dt / s.explicit_limit()),
+    ));
+    d.push((
+        "theta".into(),
+        match s.settings.theta {
+            Some(t) => format!("{t}"),
+            None => format!("auto: {:.4} at dt", s.theta_at(s.settings.dt)),
+        },
     ));
     d.push(("dt_min (s)".into(), format!("{:e}", s.settings.dt_floor())));
     for w in s.check() {

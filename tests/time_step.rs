@@ -1,0 +1,180 @@
+//! The answer does not depend on the time step: the shipped scripts, run as a user runs
+//! them, give the same curves over decades of dt, a slow wall at a long step gives the
+//! curve of a short one, and a resting column comes to rest.
+
+use std::path::Path;
+use std::process::Command;
+
+/// Runs `mpmcd SCRIPT --quiet --force --out OUT --set …` and returns the history's
+/// columns by name.
+fn run(script: &str, out: &Path, sets: &[String]) -> Vec<(String, Vec<f64>)> {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_mpmcd"));
+    cmd.arg(format!("{root}/scripts/{script}"))
+        .args(["--quiet", "--force", "--threads", "1", "--out"])
+        .arg(out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().expect("mpmcd runs");
+    assert!(
+        o.status.success(),
+        "{script} {sets:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut lines = text.lines();
+    let names: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let mut cols: Vec<(String, Vec<f64>)> = names.into_iter().map(|n| (n, vec![])).collect();
+    for l in lines {
+        for (c, v) in cols.iter_mut().zip(l.split(',')) {
+            c.1.push(v.parse().unwrap_or(f64::NAN));
+        }
+    }
+    cols
+}
+
+fn col<'a>(h: &'a [(String, Vec<f64>)], name: &str) -> &'a [f64] {
+    &h.iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("column {name}"))
+        .1
+}
+
+/// y at x = `at` by linear interpolation of the increasing samples `x`.
+fn at(x: &[f64], y: &[f64], at: f64) -> f64 {
+    let i = x
+        .windows(2)
+        .position(|w| w[1] >= at)
+        .unwrap_or_else(|| panic!("{at} beyond the run ({:?})", x.last()));
+    let t = if x[i + 1] > x[i] {
+        (at - x[i]) / (x[i + 1] - x[i])
+    } else {
+        1.0
+    };
+    y[i] * (1.0 - t) + y[i + 1] * t
+}
+
+/// The elastic single disc (12 cells across, the shipped 0.5 m/s with its ramp) from 12×
+/// the explicit limit t_e = cell/c_p = 25.7 µs down to 0.012 t_e, four decades of dt:
+/// σyy at ε = 0.01, 0.015 and 0.02 must agree within 1% between neighbouring decades.
+/// Why 1%: the bound for runs within a factor 10 of each other; the run-to-run
+/// spread measured here is 0.3% at most. PIC transfer (`flip` = 0) damps by a fraction
+/// of the velocity each step and fails this by 10% or more at the smallest step.
+#[test]
+fn single_disc_converges_as_dt_goes_to_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let dts = [3e-4, 3e-5, 3e-6, 3e-7];
+    let strains = [0.01, 0.015, 0.02];
+    let mut curves = Vec::new();
+    for (k, dt) in dts.iter().enumerate() {
+        let h = run(
+            "single_disc.rhai",
+            &dir.path().join(format!("dt{k}")),
+            &[
+                "cells=12".into(),
+                "strain_max=0.021".into(),
+                format!("dt={dt}"),
+                "vtk_every=1.0".into(),
+            ],
+        );
+        let (e, s) = (col(&h, "strain_yy"), col(&h, "stress_yy"));
+        curves.push(strains.map(|x| at(e, s, x)));
+    }
+    for (k, c) in curves.iter().enumerate() {
+        eprintln!("dt = {:e} s: σyy at ε = {strains:?}: {c:?} Pa", dts[k]);
+    }
+    for k in 1..curves.len() {
+        for j in 0..strains.len() {
+            let (a, b) = (curves[k - 1][j], curves[k][j]);
+            let rel = (a - b).abs() / b.abs();
+            assert!(
+                rel <= 0.01,
+                "σyy at ε = {}: {a:.1} Pa at dt = {:e} against {b:.1} Pa at dt = {:e} ({:.2}%)",
+                strains[j],
+                dts[k - 1],
+                dts[k],
+                100.0 * rel
+            );
+        }
+    }
+}
+
+/// `disc_stack.rhai` as shipped: five discs under gravity come to rest, and the bottom
+/// wall carries their weight within 0.5% at every recorded step of the last tenth of the
+/// run. Why 0.5%: the bound; at rest the force must equal the weight (statics),
+/// and the residual ringing measured here is 0.2%. With θ = ½ the force swung by ±30%.
+#[test]
+fn disc_stack_comes_to_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = run(
+        "disc_stack.rhai",
+        &dir.path().join("stack"),
+        &["vtk_every=1.0".into()],
+    );
+    let (t, f, w) = (
+        col(&h, "time"),
+        col(&h, "wall_bottom_fy"),
+        col(&h, "weight"),
+    );
+    let t_end = *t.last().unwrap();
+    let worst = t
+        .iter()
+        .zip(f.iter().zip(w))
+        .filter(|(ti, _)| **ti >= 0.9 * t_end)
+        .map(|(_, (fi, wi))| (fi / wi - 1.0).abs())
+        .fold(0.0, f64::max);
+    eprintln!("disc stack: largest |F/W − 1| over the last 10% = {worst:.5}");
+    assert!(worst <= 0.005, "bottom force off the weight by {worst:.4}");
+}
+
+/// A slow wall at a long step: 12 discs (6 cells across the mean diameter) compacted at
+/// 0.2 m/s with the script's default step (the wall moves 0.2 cells per step, 100× the
+/// explicit limit) and at a 10× smaller one. σ at Φ = 0.86 and 0.90 must agree within 5%
+/// (the bound), and the long step must not take more than twice the steps its
+/// dt implies (retries stay rare).
+#[test]
+fn slow_compaction_at_a_long_step_matches_a_short_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = [
+        "count=12".to_string(),
+        "cells=6".into(),
+        "speed=0.2".into(),
+        "phi_max=0.905".into(),
+        "vtk_every=1.0".into(),
+    ];
+    let mut out = Vec::new();
+    for (k, ws) in [0.2, 0.02].iter().enumerate() {
+        let mut sets = base.to_vec();
+        sets.push(format!("wall_step={ws}"));
+        let h = run(
+            "compaction.rhai",
+            &dir.path().join(format!("c{k}")),
+            &sets,
+        );
+        let (phi, sig, dt) = (
+            col(&h, "packing_fraction"),
+            col(&h, "stress"),
+            col(&h, "dt"),
+        );
+        let steps = *col(&h, "step").last().unwrap();
+        let time = *col(&h, "time").last().unwrap();
+        let ideal = time / dt[0];
+        eprintln!(
+            "wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ(0.86) = {:.0} Pa, σ(0.90) = {:.0} Pa",
+            at(phi, sig, 0.86),
+            at(phi, sig, 0.90)
+        );
+        assert!(steps <= 2.0 * ideal + 5.0, "too many retried steps");
+        out.push([at(phi, sig, 0.86), at(phi, sig, 0.90)]);
+    }
+    for j in 0..2 {
+        let rel = (out[0][j] - out[1][j]).abs() / out[1][j];
+        assert!(rel <= 0.05, "σ differs by {:.1}% (long {:?}, short {:?})", 100.0 * rel, out[0], out[1]);
+    }
+}
