@@ -22,11 +22,15 @@ Per load increment it reports
 * mean_stress_yy_Pa: the area-averaged -sigma_yy, (1/A) * integral(-sigma_yy dA), over
   the current area A ("updated", "rotated") or the reference area ("small");
 * plastic_area_fraction: the area fraction of quadrature points with ebar_p > 0.
-With --diag it also writes, per increment, the largest von Mises stress, the number of
-contact nodes, Newton iterations and the equilibrium identity's mismatch:
-  integral(sigma_yy dA) = -P h/4 on the quarter (h the current plate distance D(1-eps)),
-  and for "small" kinematics its reference-geometry form integral = sum_a f_y,a Y_a over
-  the contact nodes (f_y their nodal reactions, Y their reference heights).
+With --diag it also writes, per increment, the largest von Mises stress (at the
+quadrature points), the current area, the number of contact nodes, Newton iterations,
+active-set passes and two relative mismatches of the equilibrium identity
+integral(sigma_yy dA) = sum_a f_y,a y_a over the contact nodes (f_y their reactions):
+  identity_mismatch: for "updated"/"rotated" against -P h/4 on the quarter with the
+    integral over the end-of-increment mesh (h = D(1-eps), the current plate distance);
+    for "small" with the reference heights Y_a;
+  identity_mismatch_start: the discrete identity on the mesh the increment was solved
+    on, which holds to round-off at equilibrium.
 
 Units: SI throughout (m, Pa, N/m).
 
@@ -88,8 +92,10 @@ How to run
   python3 studies/fem/disc_fem.py --report docs/reference    # tables of the README
 Options: --eps-max, --steps (increments to eps_max; default 340 per 0.17), --sample
 (output spacing of eps, default 0.0025), --volumetric {bbar,standard}, --diag PATH.
-Runtime (one core): level 1 a few seconds, level 2 under a minute, level 3 (about
-7,000 elements, 30,000 unknowns) about 2 min elastic and 5-8 min J2 (see README).
+Runtime (one core, 340 increments): level 3 (6,291 elements, 25,720 unknowns) about
+70 s elastic small, 140 s elastic updated, 7-10 min J2; level 2 (1,485 elements)
+20-80 s; level 1 (337 elements) 2-17 s. studies/fem/run_all.sh regenerates every
+committed result (about 50 minutes).
 """
 
 import argparse
@@ -681,15 +687,29 @@ def johnson_force(eps, young=YOUNG, nu=POISSON):
     return brentq(f, 1e-9, 1e6, xtol=1e-12, rtol=1e-14)
 
 
+def eps_of_force(p, young=YOUNG, nu=POISSON):
+    """Johnson's nominal strain delta/D for the plate force p (N/m)."""
+    a = hertz_half_width(p, young, nu)
+    return 2 * p * (1 - nu ** 2) / (math.pi * young) * (2 * math.log(4 * R / a) - 1) / D
+
+
 def hertz_half_width(p, young=YOUNG, nu=POISSON):
     return math.sqrt(4 * p * R * (1 - nu ** 2) / (math.pi * young))
 
 
-def hertz_max_von_mises_ratio(nu=POISSON):
-    """max over depth of q/p0 on the axis of a plane-strain Hertz line contact."""
+def hertz_max_von_mises(p, nu=POISSON, far_field=True):
+    """Largest von Mises stress on the load axis under the plate for a plate force p:
+    plane-strain Hertz line contact (McEwen: p0 = 2p/(pi a), sigma_x, sigma_z along the
+    depth z) and, with far_field, the rest of the disc's (Brazilian) solution near that
+    contact, a uniform horizontal tension p/(pi R); sigma_out = nu (sigma_x + sigma_z).
+    Returns (q_max, depth of it / a)."""
+    a = hertz_half_width(p)
+    p0 = 2 * p / (math.pi * a)
     z = np.linspace(0.0, 3.0, 30001)
-    sx = -((1 + 2 * z ** 2) / np.sqrt(1 + z ** 2) - 2 * z)
-    sz = -1 / np.sqrt(1 + z ** 2)
+    sx = -p0 * ((1 + 2 * z ** 2) / np.sqrt(1 + z ** 2) - 2 * z)
+    if far_field:
+        sx = sx + p / (math.pi * R)
+    sz = -p0 / np.sqrt(1 + z ** 2)
     sy = nu * (sx + sz)
     q = np.sqrt(0.5 * ((sx - sz) ** 2 + (sz - sy) ** 2 + (sy - sx) ** 2))
     i = int(np.argmax(q))
@@ -823,25 +843,58 @@ def report(ref):
                   f" mean syy small {ss / 1e3:.2f} kPa updated {su / 1e3:.2f} kPa "
                   f"({100 * (su - ss) / ss:+.2f}%)")
 
-    print("\n## elastic-plastic departure (mean -sigma_yy, 3% below the elastic curve)")
+    print("\n## elastic-plastic departure: 3% below the elastic curve (per increment)")
+
+    def first_crossing(x, y, level):
+        """Linearly interpolated x where y first reaches level (None if never)."""
+        k = np.flatnonzero(y >= level)
+        if len(k) == 0:
+            return None
+        k = int(k[0])
+        if k == 0:
+            return float(x[0])
+        return float(x[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (x[k] - x[k - 1]))
+
     for kin in ("updated", "small"):
-        el = data.get(("elastic", kin))
+        fe = path(f"diag/disc_fem_elastic_{kin}_diag.csv")
         for mat in ["j2_H0", "j2_H1MPa", "j2_H3MPa"]:
-            pl = data.get((mat, kin))
-            if pl is None or el is None:
+            fp = path(f"diag/disc_fem_{mat}_{kin}_diag.csv")
+            if not (os.path.exists(fe) and os.path.exists(fp)):
                 continue
-            rel = 1 - pl["mean_stress_yy_Pa"][1:] / el["mean_stress_yy_Pa"][1:]
+            el, pl = read_csv(fe), read_csv(fp)
             eps = pl["eps"][1:]
-            k = int(np.argmax(rel >= 0.03)) if np.any(rel >= 0.03) else None
-            if k is None:
-                print(f"{mat} {kin}: no 3% departure up to eps {eps[-1]:g}")
+            cells = []
+            for col, lab in (("mean_stress_yy_Pa", "mean stress"), ("force_N_per_m", "P")):
+                rel = 1 - pl[col][1:] / np.interp(eps, el["eps"], el[col])
+                e3 = first_crossing(eps, rel, 0.03)
+                if e3 is None:
+                    cells.append(f"{lab}: none")
+                    continue
+                cells.append(f"{lab}: eps {e3:.4f}, mean syy "
+                             f"{interp(e3, pl['eps'], pl['mean_stress_yy_Pa']) / 1e3:.1f} kPa, "
+                             f"P {interp(e3, pl['eps'], pl['force_N_per_m']):.0f} N/m")
+            k = np.flatnonzero(pl["plastic_area_fraction"] > 0)
+            if len(k):
+                k = int(k[0])
+                cells.append(f"first plastic point in the increment to eps {pl['eps'][k]:.4f} "
+                             f"(mean syy {pl['mean_stress_yy_Pa'][k - 1] / 1e3:.1f}-"
+                             f"{pl['mean_stress_yy_Pa'][k] / 1e3:.1f} kPa)")
+            print(f"{mat} {kin}: " + "; ".join(cells))
+    print("\nby mesh level (outputs every 0.0025, updated kinematics):")
+    for mat in ["j2_H0", "j2_H1MPa"]:
+        for lv in (1, 2, 3):
+            sfx = f"_updated_level{lv}.csv" if lv < 3 else "_updated.csv"
+            sub = "convergence/" if lv < 3 else ""
+            fe, fp = path(f"{sub}disc_fem_elastic{sfx}"), path(f"{sub}disc_fem_{mat}{sfx}")
+            if not (os.path.exists(fe) and os.path.exists(fp)):
                 continue
-            if k == 0:
-                e3 = eps[0]
-            else:
-                e3 = eps[k - 1] + (0.03 - rel[k - 1]) / (rel[k] - rel[k - 1]) * (eps[k] - eps[k - 1])
-            s3 = interp(e3, pl["eps"], pl["mean_stress_yy_Pa"])
-            print(f"{mat} {kin}: 3% departure at eps {e3:.4f}, mean syy {s3 / 1e3:.1f} kPa")
+            el, pl = read_csv(fe), read_csv(fp)
+            rel = 1 - pl["mean_stress_yy_Pa"][1:] / el["mean_stress_yy_Pa"][1:]
+            e3 = first_crossing(pl["eps"][1:], rel, 0.03)
+            k = int(np.flatnonzero(pl["plastic_area_fraction"] > 0)[0])
+            print(f"{mat} level {lv}: 3% at eps {e3:.4f}, mean syy "
+                  f"{interp(e3, pl['eps'], pl['mean_stress_yy_Pa']) / 1e3:.1f} kPa; "
+                  f"first plastic output at eps {pl['eps'][k]:.4f}")
     # Onset of yield from the elastic run's largest von Mises stress.
     for kin in ("updated", "small"):
         f = path(f"diag/disc_fem_elastic_{kin}_diag.csv")
@@ -855,18 +908,19 @@ def report(ref):
                 p0 = interp(e0, d["eps"], d["force_N_per_m"])
                 print(f"elastic {kin}: max von Mises = 0.4 MPa at eps {e0:.5f}, "
                       f"P {p0:.1f} N/m, mean syy {s0 / 1e3:.2f} kPa")
-    ratio, depth = hertz_max_von_mises_ratio()
-    pj = brentq(lambda p: ratio * 2 * p / (math.pi * hertz_half_width(p)) - 0.4e6, 1e-3, 1e7)
-    print(f"Hertz line contact: q_max = {ratio:.4f} p0 at depth {depth:.3f} a; q_max = 0.4 MPa "
-          f"at P = {pj:.1f} N/m (a = {hertz_half_width(pj) * 1e3:.3f} mm, "
-          f"p0 = {2 * pj / (math.pi * hertz_half_width(pj)) / 1e3:.1f} kPa), "
-          f"nominal 4P/(pi D) = {4 * pj / (math.pi * D) / 1e3:.2f} kPa")
+    for far, lab in ((False, "Hertz line contact alone"),
+                     (True, "Hertz + the disc's far field p/(pi R)")):
+        pj = brentq(lambda p: hertz_max_von_mises(p, far_field=far)[0] - 0.4e6, 1.0, 1e5)
+        q, depth = hertz_max_von_mises(pj, far_field=far)
+        print(f"{lab}: max von Mises = 0.4 MPa at P = {pj:.0f} N/m (depth {depth:.2f} a, "
+              f"a = {hertz_half_width(pj) * 1e3:.3f} mm), i.e. eps {eps_of_force(pj):.4f} "
+              f"(Johnson) and nominal 4P/(pi D) = {4 * pj / (math.pi * D) / 1e3:.1f} kPa")
 
 
 # -------------------------------------------------------------------------- main
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1],
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--material", choices=["elastic", "j2"], default="elastic")
     ap.add_argument("--sigma-y", type=float, default=0.4e6, help="J2 yield stress (Pa)")

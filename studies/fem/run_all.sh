@@ -2,7 +2,7 @@
 # Regenerates every CSV under docs/reference/ (one run at a time, one thread), then prints
 # the tables of docs/reference/README.md. Run from the repository root:
 #   bash studies/fem/run_all.sh [PYTHON]
-# PYTHON defaults to .venv-fem/bin/python. Total: about an hour of one core.
+# PYTHON defaults to .venv-fem/bin/python. Total: about 50 minutes of one core.
 set -euo pipefail
 PY=${1:-.venv-fem/bin/python}
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
