@@ -45,6 +45,7 @@ fn params(s: &Scene) -> StepParams {
         kinematics: s.settings.kinematics,
         gravity: s.gravity,
         ghost_penalty: s.settings.ghost_penalty,
+        explicit_step: s.explicit_limit(),
     }
 }
 

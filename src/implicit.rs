@@ -46,6 +46,9 @@ pub struct StepParams {
     pub gravity: Vec2,
     /// Ghost penalty β (-), see [`GHOST_BOUNDARY_MASS_FRACTION`].
     pub ghost_penalty: f64,
+    /// The explicit limit t_e = cell/c_p of the scene (s); sets the contacts' overlap
+    /// recovery speed (see `contact::detect`). Infinite: no scene (a bare solver).
+    pub explicit_step: f64,
 }
 
 const NO_SLOT: u32 = u32::MAX;

@@ -593,6 +593,7 @@ impl Scene {
             kinematics: self.settings.kinematics,
             gravity: self.gravity,
             ghost_penalty: self.settings.ghost_penalty,
+            explicit_step: self.explicit_limit(),
         }
     }
 

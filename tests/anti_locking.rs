@@ -132,6 +132,7 @@ fn rigid_motion_is_stress_free_with_fbar() {
             kinematics,
             gravity: Vec2::zeros(),
             ghost_penalty: 3.0,
+            explicit_step: f64::INFINITY,
         };
         let mut s = solver_for(&body, cell, Volumetric::FBar);
         let t = Vec2::new(1.3e-3, -0.7e-3);
@@ -189,6 +190,7 @@ fn uniform_strain_gives_the_standard_stress_with_fbar() {
             kinematics,
             gravity: Vec2::zeros(),
             ghost_penalty: 3.0,
+            explicit_step: f64::INFINITY,
         };
         let mut out = Vec::new();
         for (mat, vol) in [(&standard, Volumetric::Standard), (&fbar, Volumetric::FBar)] {
@@ -421,6 +423,7 @@ fn start_pressure_is_cell_averaged() {
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
         ghost_penalty: 3.0,
+        explicit_step: f64::INFINITY,
     };
     let mut s = solver_for(&body, cell, Volumetric::FBar);
     let du = vec![Vec2::zeros(); s.nodes.len()];

@@ -349,6 +349,7 @@ fn uniform_strain_patch_test() {
                     kinematics,
                     gravity: Vec2::zeros(),
                     ghost_penalty: 3.0,
+                    explicit_step: f64::INFINITY,
                 };
                 let mut s = BodySolver::default();
                 s.particle_to_grid(&body, cell, Vec2::zeros());
@@ -454,6 +455,7 @@ fn iteration_matrix_is_the_jacobian_of_the_residual() {
     for (name, mat, ghost) in &cases {
         let p = StepParams {
             ghost_penalty: *ghost,
+            explicit_step: f64::INFINITY,
             ..p
         };
         // Pre-stress: pressure 1e5 Pa plus the deviator q₀ = 0.95σy along diag(1, −1).
@@ -723,6 +725,7 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
                 kinematics,
                 gravity: Vec2::zeros(),
                 ghost_penalty: 3.0,
+                explicit_step: f64::INFINITY,
             };
             let mut s = BodySolver::default();
             for _ in 0..n_steps {

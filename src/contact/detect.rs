@@ -30,7 +30,7 @@ const MAX_OVERLAP_CELLS: f64 = 0.5;
 /// - −slop ≤ g* < 0: bias = 0: a closed contact may not approach further (Moreau's
 ///   inelastic impact law), and a small overlap is not pushed out;
 /// - g* < −slop: a larger overlap is pushed back toward −slop, gradually: at most
-///   [`OVERLAP_RECOVERY`] of the excess and [`OVERLAP_RECOVERY_MAX_CELLS`] cells per step.
+///   [`OVERLAP_RECOVERY`] of the excess and [`recovery_cap`] per step (a speed).
 ///
 /// With slop = 0 (every overlap pushed out at once) resting contacts were unstable: with
 /// θ = ½ a closed contact with u_nⁿ < 0 rebounds at +|u_nⁿ|, and an overlap the contact
@@ -48,15 +48,34 @@ fn bias(gap: f64, un_start: f64, p: &StepParams, slop: f64, cell: f64) -> f64 {
         0.0
     } else {
         let excess = -(g_pred + slop);
-        -(OVERLAP_RECOVERY * excess).min(OVERLAP_RECOVERY_MAX_CELLS * cell)
+        -(OVERLAP_RECOVERY * excess).min(recovery_cap(p, cell))
     };
     g / (p.dt * p.theta)
 }
 
-/// Fraction of an overlap beyond the slop removed per step, and the most removed per step
-/// (cells).
+/// Fraction of an overlap beyond the slop removed per step (-).
 const OVERLAP_RECOVERY: f64 = 1.0;
+/// The most of an overlap removed per explicit limit t_e (cells): the push-out speed is
+/// at most this many cells per t_e, 0.02 c_p (≈ 3.9 m/s for E = 10 MPa, ν = 0.45, ρ =
+/// 1000 kg/m³), whatever the step.
 const OVERLAP_RECOVERY_MAX_CELLS: f64 = 0.02;
+
+/// The most of an overlap pushed out in one step of h (m): [`OVERLAP_RECOVERY_MAX_CELLS`]
+/// cells per t_e, i.e. 0.02 cell · h/t_e (0.02 cell per step without a scene's t_e).
+///
+/// A speed, not a length per step: with a fixed length per step the overlap removed in a
+/// given time fell with the number of steps, so long steps let bodies interpenetrate.
+/// The 30-disc compaction at 0.2 m/s and 195× t_e (0.02 cell per step) ended with 5.0% of
+/// the particle volume inside other particles, against 0.18% at 19.5×, and σ(Φ = 0.92)
+/// 21% low because Φ counts overlapped area twice.
+fn recovery_cap(p: &StepParams, cell: f64) -> f64 {
+    let per_step = OVERLAP_RECOVERY_MAX_CELLS * cell;
+    if p.explicit_step.is_finite() && p.explicit_step > 0.0 {
+        per_step * p.dt / p.explicit_step
+    } else {
+        per_step
+    }
+}
 
 /// Extra gap window for a marker approaching at normal speed −u_n: what it can close in
 /// two steps, so a fast contact is never missed between two detections.

@@ -152,7 +152,12 @@ impl Default for ContactSettings {
             // error of 1e-9 m per step (1e-6 cell) and a force error of ~1e-5 of the wall
             // force; 1e-6 kept dense packings at the iteration cap in half the steps.
             tolerance: 1e-4,
-            max_iterations: 2000,
+            // Long steps make the contact problem stiff (W mixes the rigid modes, 1/m,
+            // with the deformation, 1/(θh)²K): the 30-disc compaction at 0.2 m/s and
+            // 195× the explicit limit needs 2100 sweeps per step on average; with a cap of
+            // 2000, 17 steps were retried at a smaller dt (319 steps, 28 s), with 8000, 8
+            // (171 steps, 22 s).
+            max_iterations: 8000,
             relaxation: 1.0,
             gap_cells: 0.1,
             slop_cells: default_slop_cells(),
