@@ -94,7 +94,10 @@ fn main() -> mpmcd::Result<()> {
     settings.contact.pairing = pairing;
     settings.flip = env_or("FLIP", settings.flip);
     settings.contact.relaxation = env_or("REL", settings.contact.relaxation);
-    settings.theta = std::env::var("THETA").ok().and_then(|v| v.parse().ok()).or(settings.theta);
+    settings.theta = std::env::var("THETA")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .or(settings.theta);
     let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
     let CompactionBox {
         scene: mut s,

@@ -751,7 +751,11 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
             for (x, x0) in body.points.position.iter().zip(&x0) {
                 let d0 = x0 - center;
                 let exact = center + Vec2::new(-d0.y, d0.x);
-                assert!((x - exact).norm() < tol * radius, "{kinematics:?}: {:e}", (x - exact).norm() / radius);
+                assert!(
+                    (x - exact).norm() < tol * radius,
+                    "{kinematics:?}: {:e}",
+                    (x - exact).norm() / radius
+                );
             }
             let vm = body
                 .points

@@ -67,12 +67,22 @@ fn shipped_scripts_announce_their_plan() {
 /// instead, and an explicit `dt` overrides both.
 #[test]
 fn compaction_step_follows_the_wall_speed_or_a_multiple_of_the_explicit_limit() {
-    let c_p = |e: f64, nu: f64, rho: f64| (e * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt();
+    let c_p =
+        |e: f64, nu: f64, rho: f64| (e * (1.0 - nu) / (rho * (1.0 + nu) * (1.0 - 2.0 * nu))).sqrt();
     for (sets, ratio) in [
         (vec![], 0.2 * c_p(10e6, 0.45, 1000.0) / 2.0),
-        (vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"], 0.2 * c_p(1e8, 0.3, 1500.0) / 2.0),
-        (vec!["speed=0.02", "nu=0.49", "cells=4"], 0.2 * c_p(10e6, 0.49, 1000.0) / 0.02),
-        (vec!["wall_step=0.05", "speed=0.5"], 0.05 * c_p(10e6, 0.45, 1000.0) / 0.5),
+        (
+            vec!["E=1e8", "nu=0.3", "rho=1500", "cells=8"],
+            0.2 * c_p(1e8, 0.3, 1500.0) / 2.0,
+        ),
+        (
+            vec!["speed=0.02", "nu=0.49", "cells=4"],
+            0.2 * c_p(10e6, 0.49, 1000.0) / 0.02,
+        ),
+        (
+            vec!["wall_step=0.05", "speed=0.5"],
+            0.05 * c_p(10e6, 0.45, 1000.0) / 0.5,
+        ),
         (vec!["cells=6", "dt_ratio=1"], 1.0),
         (vec!["nu=0.3", "dt_ratio=3.5"], 3.5),
     ] {
@@ -88,7 +98,10 @@ fn compaction_step_follows_the_wall_speed_or_a_multiple_of_the_explicit_limit() 
             .and_then(|v| v.parse().ok())
             .unwrap_or_else(|| panic!("{sets:?}: {p}"));
         // The plan prints two decimals: half a unit of the last one.
-        assert!((got - ratio).abs() <= 0.005 + 1e-9 * ratio, "{sets:?}: expected {ratio:.3}, {p}");
+        assert!(
+            (got - ratio).abs() <= 0.005 + 1e-9 * ratio,
+            "{sets:?}: expected {ratio:.3}, {p}"
+        );
     }
     let p = plan(&[
         "scripts/compaction.rhai",

@@ -168,7 +168,10 @@ fn slow_compaction_at_a_long_step_matches_a_short_one() {
         let ideal = *col(&h, "time").last().unwrap() / dt[0];
         let s = fractions.map(|f| at(phi, sig, f));
         eprintln!("wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ at Φ = {fractions:?}: {s:?} Pa");
-        assert!(steps <= 2.5 * ideal + 5.0, "{steps} steps: too many retried");
+        assert!(
+            steps <= 2.5 * ideal + 5.0,
+            "{steps} steps: too many retried"
+        );
         out.push(s);
     }
     for j in 0..fractions.len() {
@@ -255,9 +258,15 @@ fn quasi_static_disc_matches_the_fem_reference() {
             );
             assert!((t / b - 1.0).abs() <= 0.02, "walls {t} / {b} at ε = {x}");
             if *yield_stress == 0.0 {
-                assert!((t / p - 1.0).abs() <= *bound, "force {t} vs FEM {p} at ε = {x}");
+                assert!(
+                    (t / p - 1.0).abs() <= *bound,
+                    "force {t} vs FEM {p} at ε = {x}"
+                );
             }
-            assert!((sm / sf - 1.0).abs() <= *bound, "σyy {sm} vs FEM {sf} at ε = {x}");
+            assert!(
+                (sm / sf - 1.0).abs() <= *bound,
+                "σyy {sm} vs FEM {sf} at ε = {x}"
+            );
         }
     }
 }
