@@ -1,6 +1,6 @@
 //! One deformable body: its material points (structure of arrays) and its boundary,
 //! a closed counter-clockwise polyline of massless surface markers advected with the body.
-//! The boundary gives contact gaps and normals (DESIGN step 3: gaps from boundaries, not
+//! The boundary gives contact gaps and normals (docs/design.md, step 3: gaps from boundaries, not
 //! from mass overlap) and the particle curvature measure.
 
 use crate::error::{Error, Result};

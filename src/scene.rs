@@ -301,7 +301,7 @@ pub struct StepTimes {
     pub stages: Vec<(Stage, f64)>,
 }
 
-/// Which effects a scene calls for; decided from the scene alone (DESIGN "Effects plan").
+/// Which effects a scene calls for; decided from the scene alone (docs/design.md, "Effects plan").
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Plan {
     /// Some material can yield: the Newton loop with radial return runs.

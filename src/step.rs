@@ -1,4 +1,4 @@
-//! One time step as a pipeline of named stages chosen by the plan (DESIGN "Method").
+//! One time step as a pipeline of named stages chosen by the plan (docs/design.md, "Method").
 //! Reads like the method: wall motion, particle→grid, contact detection, then Newton
 //! iterations of {material, factorise, free velocity, Delassus, contact solve}, and
 //! grid→particle. Each stage is timed in the scene's counters.

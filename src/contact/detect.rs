@@ -1,4 +1,4 @@
-//! Contact detection: boundary markers near a partner's boundary (DESIGN step 3).
+//! Contact detection: boundary markers near a partner's boundary (docs/design.md, step 3).
 //!
 //! Every contact marker of a body (one boundary marker in [`MARKERS_PER_CONTACT`]) is a
 //! candidate against each wall: its gap is its signed distance to the wall plane. In a

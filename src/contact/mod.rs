@@ -1,4 +1,4 @@
-//! Contact Dynamics between bodies and with rigid walls (DESIGN step 3).
+//! Contact Dynamics between bodies and with rigid walls (docs/design.md, step 3).
 //!
 //! Candidate contacts are the bodies' boundary markers (one in
 //! [`detect::MARKERS_PER_CONTACT`], about one per cell; between bodies optionally denser,

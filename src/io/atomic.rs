@@ -112,7 +112,7 @@ pub fn dir_is_nonempty(dir: impl AsRef<Path>) -> Result<bool> {
     }
 }
 
-/// Prepares the output directory of a run (DESIGN: "a non-empty directory is not
+/// Prepares the output directory of a run (docs/design.md: "a non-empty directory is not
 /// overwritten without `--force`").
 ///
 /// - Missing: created (with parents).

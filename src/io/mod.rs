@@ -1,4 +1,4 @@
-//! Output layer: everything a run writes into its output directory (DESIGN.md,
+//! Output layer: everything a run writes into its output directory (docs/design.md,
 //! "Output files"). The engine fills plain data structs; nothing here knows engine
 //! types.
 //!

@@ -16,7 +16,7 @@
 //! `header_type="UInt64"`), optionally zlib-compressed ([`VtkSeries::with_compression`]).
 //! Points are 3D with z = 0; all floating point arrays are `Float64`.
 //!
-//! Arrays (names are a contract; see DESIGN.md "Output files"):
+//! Arrays (names are a contract; see docs/design.md, "Output files"):
 //!
 //! | frame | cells | point data | cell data |
 //! |---|---|---|---|

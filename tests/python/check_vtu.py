@@ -6,7 +6,7 @@ Usage:
     check_vtu.py FRAME.vtu [EXPECTATION]
 
 Reads the last frame listed in OUT_DIR/particles.pvd (or the given .vtu) with both
-readers, checks that the arrays of DESIGN.md are there with the right number of
+readers, checks that the arrays of docs/design.md are there with the right number of
 components, that both readers agree, and prints
 
     points N
