@@ -38,15 +38,7 @@ fn packed_scene() -> Scene {
 }
 
 fn params(s: &Scene) -> StepParams {
-    StepParams {
-        dt: s.settings.dt,
-        theta: s.theta_at(s.settings.dt),
-        flip: s.settings.flip,
-        kinematics: s.settings.kinematics,
-        gravity: s.gravity,
-        ghost_penalty: s.settings.ghost_penalty,
-        explicit_step: s.explicit_limit(),
-    }
+    s.step_params(s.settings.dt)
 }
 
 /// Everything a step has computed by the time it reaches the contact solve.

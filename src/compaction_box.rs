@@ -65,7 +65,8 @@ impl CompactionBox {
     /// The README's default compaction (`scripts/compaction.rhai` with its defaults, but
     /// `count` discs): 2–4 mm, seed 1, E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³,
     /// [`DEFAULT_CELLS`] across ⟨d⟩, dt = [`DEFAULT_DT_RATIO`] × the explicit limit cell/c_p
-    /// (23.7 µs), punch at 2 m/s, no FLIP blending.
+    /// (23.7 µs; the script's own default, 0.2 cells of wall travel per step, is 19.5×),
+    /// punch at 2 m/s, FLIP transfers.
     pub fn default_elastic(count: usize) -> Result<CompactionBox> {
         let material =
             Material::LinearElastic(crate::material::LinearElastic::new(10e6, 0.45, 1000.0)?);

@@ -99,10 +99,7 @@ pub const DT_GROWTH: f64 = 1.5;
 /// is of the order of h: the numerical damping of a resolved mode, ζ ≈ (θ − ½) ωh/2,
 /// vanishes like h², and the scheme stays second-order accurate.
 pub fn auto_theta(dt: f64, explicit_step: f64) -> f64 {
-    if !(explicit_step.is_finite() && explicit_step > 0.0) {
-        return 1.0;
-    }
-    if !dt.is_finite() {
+    if !(dt.is_finite() && explicit_step.is_finite() && explicit_step > 0.0) {
         return 1.0;
     }
     0.5 + 0.5 * dt / (dt + explicit_step)
@@ -585,7 +582,10 @@ impl Scene {
         Ok(StepTimes { step, stages })
     }
 
-    pub(crate) fn step_params(&self, dt: f64) -> StepParams {
+    /// The settings every stage of a step of `dt` (s) needs. Public only so that benches
+    /// time the stages with the step's own parameters.
+    #[doc(hidden)]
+    pub fn step_params(&self, dt: f64) -> StepParams {
         StepParams {
             dt,
             theta: self.theta_at(dt),
@@ -593,21 +593,27 @@ impl Scene {
             kinematics: self.settings.kinematics,
             gravity: self.gravity,
             ghost_penalty: self.settings.ghost_penalty,
-            explicit_step: self.explicit_limit(),
+            explicit_step: self.explicit_step(),
         }
     }
 
     /// θ of a step of `dt` (s): the fixed `settings.theta`, or [`auto_theta`] with the
-    /// scene's explicit limit [`Scene::explicit_limit`] (θ = 1 without materials).
+    /// scene's explicit limit (θ = 1 without materials).
     pub fn theta_at(&self, dt: f64) -> f64 {
-        self.settings.theta.unwrap_or_else(|| {
-            let t_e = if self.max_wave_speed() > 0.0 {
-                self.explicit_limit()
-            } else {
-                f64::INFINITY
-            };
-            auto_theta(dt, t_e)
-        })
+        self.settings
+            .theta
+            .unwrap_or_else(|| auto_theta(dt, self.explicit_step()))
+    }
+
+    /// The explicit limit t_e = cell/c_p (s) that θ and the contacts' overlap recovery
+    /// scale with; infinite without materials (where [`Scene::explicit_limit`] divides by
+    /// a tiny speed instead).
+    fn explicit_step(&self) -> f64 {
+        if self.max_wave_speed() > 0.0 {
+            self.explicit_limit()
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Sizes of the per-body systems: (mean unknowns, largest unknowns, mean half-bandwidth).
