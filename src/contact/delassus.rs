@@ -1,7 +1,7 @@
-//! Delassus operator W = HᵀM̂⁻¹H, body by body: Y_b = M̂_b⁻¹H_b by back-substitution with
-//! the body's Cholesky factor (multi-right-hand-side solve), W_b = H_bᵀY_b. A contact's
-//! block is the sum of the blocks of its one or two bodies; contacts that share a body are
-//! coupled through that body's W_b.
+//! Delassus operator W = HᵀM̂⁻¹H, body by body: W_b = H_bᵀM̂_b⁻¹H_b from the body's
+//! Cholesky factor ([`BodySolver::compliance`]). A contact's block is the sum of the blocks
+//! of its one or two bodies; contacts that share a body are coupled through that body's
+//! W_b. The impulses reach the velocities by one more solve per body, v = v_free + M̂⁻¹H r.
 
 use rayon::prelude::*;
 
@@ -34,8 +34,6 @@ pub struct BodyDelassus {
     pub blocks: Vec<(usize, f64)>,
     /// Local dimensions per contact: 1 (frictionless, normal only) or 2.
     pub dims: usize,
-    /// M̂⁻¹H_b, ndof × ncols, column-major.
-    pub y: Vec<f64>,
     /// H_bᵀM̂⁻¹H_b, ncols × ncols, column-major.
     pub w: Vec<f64>,
 }
@@ -95,47 +93,27 @@ pub fn build(
     ops.par_iter_mut()
         .zip(solvers.par_iter())
         .for_each(|(op, solver)| {
-            let ncols = op.ncols();
-            if ncols == 0 {
+            if op.ncols() == 0 {
                 return;
             }
-            let ndof = solver.ndof();
             let d = op.dims;
-            let mut y = vec![0.0; ndof * ncols];
             // Column of H_b: the contact direction spread over the point's nodes with its
             // interpolation weights (the transpose of u = Σ w_I v_I).
-            for (k, &(ci, sign)) in op.blocks.iter().enumerate() {
+            let mut cols = Vec::with_capacity(op.ncols());
+            for &(ci, sign) in &op.blocks {
                 let c = &contacts[ci];
                 let wts = side(c, sign);
                 for dd in 0..d {
                     let dir = sign * direction(c, dd);
-                    let col = (k * d + dd) * ndof;
+                    let mut col = Vec::with_capacity(32);
                     for (slot, w) in wts.iter() {
-                        y[col + 2 * slot] += w * dir.x;
-                        y[col + 2 * slot + 1] += w * dir.y;
+                        col.push((2 * slot, w * dir.x));
+                        col.push((2 * slot + 1, w * dir.y));
                     }
+                    cols.push(col);
                 }
             }
-            solver.solve_in_place(&mut y, ncols);
-            let mut w = vec![0.0; ncols * ncols];
-            for col in 0..ncols {
-                let yc = &y[col * ndof..(col + 1) * ndof];
-                for (k, &(ci, sign)) in op.blocks.iter().enumerate() {
-                    let c = &contacts[ci];
-                    let wts = side(c, sign);
-                    for dd in 0..d {
-                        let dir = sign * direction(c, dd);
-                        w[col * ncols + k * d + dd] = wts
-                            .iter()
-                            .map(|(slot, wt)| {
-                                wt * (dir.x * yc[2 * slot] + dir.y * yc[2 * slot + 1])
-                            })
-                            .sum();
-                    }
-                }
-            }
-            op.y = y;
-            op.w = w;
+            op.w = solver.compliance(&cols);
         });
     (ops, entries)
 }
@@ -164,21 +142,22 @@ pub fn free_velocities(
     }
 }
 
-/// v_b ← v_b + Y_b R_b with the contacts' impulses.
-pub fn apply_impulses(op: &BodyDelassus, contacts: &[Contact], ndof: usize, v: &mut [Vec2]) {
-    let d = op.dims;
-    for (k, &(ci, _)) in op.blocks.iter().enumerate() {
-        for dd in 0..d {
-            let r = contacts[ci].impulse[dd];
-            if r == 0.0 {
-                continue;
-            }
-            let yc = &op.y[(k * d + dd) * ndof..(k * d + dd + 1) * ndof];
-            for (i, vi) in v.iter_mut().enumerate() {
-                vi.x += yc[2 * i] * r;
-                vi.y += yc[2 * i + 1] * r;
-            }
-        }
+/// v_b ← v_b + M̂_b⁻¹ H_b r with the contacts' impulses (one solve with the body's factor).
+pub fn apply_impulses(
+    op: &BodyDelassus,
+    contacts: &[Contact],
+    solver: &BodySolver,
+    v: &mut [Vec2],
+) {
+    if op.blocks.is_empty() {
+        return;
+    }
+    let hr = nodal_impulses(op, contacts, v.len());
+    let mut x: Vec<f64> = hr.iter().flat_map(|h| [h.x, h.y]).collect();
+    solver.solve_in_place(&mut x, 1);
+    for (i, vi) in v.iter_mut().enumerate() {
+        vi.x += x[2 * i];
+        vi.y += x[2 * i + 1];
     }
 }
 

@@ -45,45 +45,115 @@ impl BandedCholesky {
         self.l[x] += v;
     }
 
-    /// Factorises in place (Cholesky–Banachiewicz, row by row). Returns the index of the
-    /// first non-positive pivot on failure.
+    /// Factorises in place. Returns the index of the first non-positive pivot on failure.
+    ///
+    /// Right-looking (outer-product) Cholesky in panels of [`PANEL`] columns: the panel's
+    /// columns are factorised, then the trailing band window receives their rank-[`PANEL`]
+    /// update. Every entry gets its updates a −= l·l in the same order (column by column) as
+    /// the unblocked algorithm, with no reduction, so the result does not depend on the
+    /// panel width or on the vector width the update runs at (the update is compiled for the
+    /// widest SIMD the CPU offers, via `pulp`, without fused multiply-adds).
     pub fn factorize(&mut self) -> Result<(), usize> {
+        pulp::Arch::new().dispatch(Factorize(self))
+    }
+
+    #[inline(always)]
+    fn factorize_panels(&mut self) -> Result<(), usize> {
         let (n, b) = (self.n, self.b);
         let w = b + 1;
-        for i in 0..n {
-            let i0 = i.saturating_sub(b);
-            for j in i0..=i {
-                let k0 = i0.max(j.saturating_sub(b));
-                let ri = i * w + (k0 + b - i);
-                let rj = j * w + (k0 + b - j);
-                let len = j - k0;
-                let s = dot(&self.l[ri..ri + len], &self.l[rj..rj + len]);
-                let x = i * w + (j + b - i);
-                if j == i {
-                    let d = self.l[x] - s;
-                    if !(d > 0.0) || !d.is_finite() {
-                        return Err(i);
+        // c[p * b + t] = L[j1 + t][j0 + p]: the panel's columns below the panel, gathered.
+        let mut c = vec![0.0f64; PANEL * b.max(1)];
+        let l = &mut self.l;
+        let mut j0 = 0;
+        while j0 < n {
+            let j1 = (j0 + PANEL).min(n);
+            // Panel: columns j0..j1, each scaled by its pivot, then applied to the panel's
+            // later columns.
+            for j in j0..j1 {
+                let x = j * w + b;
+                let d = l[x];
+                if !(d > 0.0) || !d.is_finite() {
+                    return Err(j);
+                }
+                let ljj = d.sqrt();
+                l[x] = ljj;
+                let imax = (j + b).min(n - 1);
+                for i in j + 1..=imax {
+                    l[i * w + (j + b - i)] /= ljj;
+                }
+                for k in j + 1..j1 {
+                    let lkj = l[k * w + (j + b - k)];
+                    for i in k..=imax {
+                        let lij = l[i * w + (j + b - i)];
+                        l[i * w + (k + b - i)] -= lij * lkj;
                     }
-                    self.l[x] = d.sqrt();
-                } else {
-                    let djj = self.l[j * w + b];
-                    self.l[x] = (self.l[x] - s) / djj;
                 }
             }
+            // Trailing window: rows i and columns k in j1 ..= j1 − 1 + b (the panel's
+            // reach), k ≤ i, a_ik −= Σ_p L[i][j0+p]·L[k][j0+p] in the order p = 0, 1, …
+            // (L[i][j] = 0 beyond the band, i > j + b).
+            let np = j1 - j0;
+            let imax = (j1 - 1 + b).min(n - 1);
+            if j1 <= imax {
+                let rows = imax + 1 - j1;
+                for p in 0..np {
+                    let j = j0 + p;
+                    for t in 0..rows {
+                        let i = j1 + t;
+                        c[p * b + t] = if i <= j + b {
+                            l[i * w + (j + b - i)]
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+                for t in 0..rows {
+                    let i = j1 + t;
+                    // Row i holds columns i − b ..= i; columns j1 ..= i start at j1 + b − i.
+                    let row = &mut l[i * w + (j1 + b - i)..i * w + b + 1];
+                    if np == PANEL {
+                        let ci: [f64; PANEL] = std::array::from_fn(|p| c[p * b + t]);
+                        let cols: [&[f64]; PANEL] =
+                            std::array::from_fn(|p| &c[p * b..p * b + t + 1]);
+                        rank_panel_update(row, &ci, &cols);
+                    } else {
+                        for p in 0..np {
+                            let cip = c[p * b + t];
+                            for (a, ck) in row.iter_mut().zip(&c[p * b..p * b + t + 1]) {
+                                *a -= cip * ck;
+                            }
+                        }
+                    }
+                }
+            }
+            j0 = j1;
         }
         Ok(())
     }
 
     /// Solves LLᵀx = y in place.
     pub fn solve_in_place(&self, y: &mut [f64]) {
+        self.forward_in_place(y, 0);
+        self.backward_in_place(y);
+    }
+
+    /// Solves L z = y in place, for a y whose entries before `start` are zero (the result
+    /// is zero there too, and the substitution starts at `start`).
+    pub fn forward_in_place(&self, y: &mut [f64], start: usize) {
         let (n, b) = (self.n, self.b);
         let w = b + 1;
-        for i in 0..n {
-            let k0 = i.saturating_sub(b);
+        for i in start..n {
+            let k0 = i.saturating_sub(b).max(start);
             let r = i * w + (k0 + b - i);
             let s = y[i] - dot(&self.l[r..r + (i - k0)], &y[k0..i]);
             y[i] = s / self.l[i * w + b];
         }
+    }
+
+    /// Solves Lᵀ x = z in place.
+    pub fn backward_in_place(&self, y: &mut [f64]) {
+        let (n, b) = (self.n, self.b);
+        let w = b + 1;
         for i in (0..n).rev() {
             let xi = y[i] / self.l[i * w + b];
             y[i] = xi;
@@ -96,10 +166,42 @@ impl BandedCholesky {
     }
 }
 
+/// [`BandedCholesky::factorize_panels`] as a `pulp` operation, compiled once per
+/// instruction set (the body is inlined into each).
+struct Factorize<'a>(&'a mut BandedCholesky);
+
+impl pulp::WithSimd for Factorize<'_> {
+    type Output = Result<(), usize>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        self.0.factorize_panels()
+    }
+}
+
+/// Columns per panel of [`BandedCholesky::factorize`]: the trailing update reads and writes
+/// each band entry once per panel.
+pub const PANEL: usize = 4;
+
+/// row[k] −= Σ_p ci[p]·cols[p][k], the terms subtracted one by one in the order p = 0, 1, …
+/// (elementwise, so it vectorises over k without changing any rounding).
+#[inline(always)]
+fn rank_panel_update(row: &mut [f64], ci: &[f64; PANEL], cols: &[&[f64]; PANEL]) {
+    let n = row.len();
+    let cols: [&[f64]; PANEL] = std::array::from_fn(|p| &cols[p][..n]);
+    for k in 0..n {
+        let mut a = row[k];
+        for p in 0..PANEL {
+            a -= ci[p] * cols[p][k];
+        }
+        row[k] = a;
+    }
+}
+
 /// Dot product with four independent partial sums, so the compiler can vectorise it
 /// (a single running sum fixes the order of additions and forbids SIMD).
 #[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; 4];
@@ -150,6 +252,88 @@ mod tests {
         for i in 0..n {
             assert!((y[i] - x[i]).abs() < 1e-12, "{i}: {} vs {}", y[i], x[i]);
         }
+    }
+
+    /// A symmetric positive definite band matrix of size n and half-bandwidth b with
+    /// irregular entries (diagonally dominant).
+    fn irregular(n: usize, b: usize) -> BandedCholesky {
+        let mut f = BandedCholesky::zeros(n, b);
+        for i in 0..n {
+            for k in i.saturating_sub(b)..i {
+                f.add(
+                    i,
+                    k,
+                    ((i * 7 + k * 13) as f64 * 0.61).sin() / (1.0 + (i - k) as f64),
+                );
+            }
+            f.add(i, i, 2.0 * b as f64 + 1.0 + (i as f64).cos());
+        }
+        f
+    }
+
+    /// The unblocked right-looking algorithm the panels must reproduce bit for bit.
+    fn unblocked(mut f: BandedCholesky) -> Vec<f64> {
+        let (n, b) = (f.n, f.b);
+        for j in 0..n {
+            let x = f.idx(j, j);
+            f.l[x] = f.l[x].sqrt();
+            let ljj = f.l[x];
+            for i in j + 1..(j + b + 1).min(n) {
+                let y = f.idx(i, j);
+                f.l[y] /= ljj;
+            }
+            for k in j + 1..(j + b + 1).min(n) {
+                for i in k..(j + b + 1).min(n) {
+                    let d = f.l[f.idx(i, j)] * f.l[f.idx(k, j)];
+                    let y = f.idx(i, k);
+                    f.l[y] -= d;
+                }
+            }
+        }
+        f.l
+    }
+
+    /// The panel width and the SIMD width change no bit of the factor: compared with the
+    /// unblocked algorithm, for sizes that are and are not multiples of the panel, with
+    /// bandwidths below, at and above it.
+    #[test]
+    fn panels_reproduce_the_unblocked_factor_exactly() {
+        for &(n, b) in &[
+            (1, 0),
+            (7, 3),
+            (40, 5),
+            (64, 8),
+            (61, 9),
+            (200, 37),
+            (130, 129),
+        ] {
+            let reference = unblocked(irregular(n, b));
+            let mut f = irregular(n, b);
+            f.factorize().unwrap();
+            assert_eq!(f.l, reference, "dispatched, n = {n}, b = {b}");
+            let mut g = irregular(n, b);
+            g.factorize_panels().unwrap();
+            assert_eq!(g.l, reference, "scalar, n = {n}, b = {b}");
+        }
+    }
+
+    /// The forward substitution from a later start gives the same z as from 0 up to
+    /// rounding, and forward then backward solves the system.
+    #[test]
+    fn forward_from_a_start_and_backward_solve() {
+        let (n, b) = (90, 11);
+        let mut f = irregular(n, b);
+        f.factorize().unwrap();
+        let mut y: Vec<f64> = (0..n)
+            .map(|i| if i < 30 { 0.0 } else { (i as f64).sin() })
+            .collect();
+        let mut z = y.clone();
+        f.forward_in_place(&mut y, 0);
+        f.forward_in_place(&mut z, 30);
+        for i in 0..n {
+            assert!((y[i] - z[i]).abs() <= 1e-14 * (1.0 + y[i].abs()), "{i}");
+        }
+        assert!(z[..30].iter().all(|v| *v == 0.0));
     }
 
     #[test]

@@ -11,7 +11,7 @@ use super::stencil::active;
 use super::{BodySolver, StepParams};
 use crate::body::Body;
 use crate::error::{Error, Result};
-use crate::math::banded::BandedCholesky;
+use crate::math::banded::{dot, BandedCholesky};
 
 /// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
 /// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies).
@@ -236,6 +236,51 @@ impl BodySolver {
             }
         }
         a
+    }
+
+    /// The compliance HᵀM̂⁻¹H (m/s per N·s/m) of the columns of H given sparsely as
+    /// (dof, value) lists, as an ncols × ncols column-major matrix: the body's block of the
+    /// Delassus operator (paper §2.3). With the banded factor M̂ = LLᵀ it is ZᵀZ with
+    /// Z = L⁻¹H, one forward substitution per column from the column's first non-zero dof
+    /// (exactly symmetric); with the sparse factor, Hᵀ(M̂⁻¹H) by full solves.
+    pub fn compliance(&self, cols: &[Vec<(usize, f64)>]) -> Vec<f64> {
+        let (n, m) = (self.ndof(), cols.len());
+        let mut w = vec![0.0; m * m];
+        if n == 0 || m == 0 {
+            return w;
+        }
+        let mut z = vec![0.0; n * m];
+        for (c, col) in cols.iter().enumerate() {
+            for &(dof, v) in col {
+                z[c * n + dof] += v;
+            }
+        }
+        if let Some(band) = &self.banded {
+            let starts: Vec<usize> = cols
+                .iter()
+                .map(|col| col.iter().map(|e| e.0).min().unwrap_or(n))
+                .collect();
+            for (c, zc) in z.chunks_mut(n).enumerate() {
+                band.forward_in_place(zc, starts[c]);
+            }
+            for c in 0..m {
+                for a in c..m {
+                    let s = starts[a].max(starts[c]);
+                    let v = dot(&z[a * n + s..(a + 1) * n], &z[c * n + s..(c + 1) * n]);
+                    w[c * m + a] = v;
+                    w[a * m + c] = v;
+                }
+            }
+            return w;
+        }
+        self.solve_in_place(&mut z, m);
+        for c in 0..m {
+            let yc = &z[c * n..(c + 1) * n];
+            for (a, col) in cols.iter().enumerate() {
+                w[c * m + a] = col.iter().map(|&(dof, v)| v * yc[dof]).sum();
+            }
+        }
+        w
     }
 
     /// Solves M̂ x = b in place for the columns of `b` (ndof × k, column-major).

@@ -199,7 +199,7 @@ pub fn apply_impulses(
         .zip(ops.par_iter())
         .zip(solvers.par_iter())
         .map(|((mut vb, op), s)| {
-            delassus::apply_impulses(op, contacts, s.ndof(), &mut vb);
+            delassus::apply_impulses(op, contacts, s, &mut vb);
             vb
         })
         .collect()
