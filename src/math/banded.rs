@@ -37,6 +37,16 @@ impl BandedCholesky {
         i * (self.b + 1) + (k + self.b - i)
     }
 
+    /// Sets every entry to zero (same size and bandwidth).
+    pub fn clear(&mut self) {
+        self.l.iter_mut().for_each(|x| *x = 0.0);
+    }
+
+    /// A[i][k] (or L[i][k] once factorised) for k ≤ i ≤ k + b.
+    pub fn get(&self, i: usize, k: usize) -> f64 {
+        self.l[self.idx(i, k)]
+    }
+
     /// A[i][k] += v for k ≤ i ≤ k + b (lower triangle).
     #[inline]
     pub fn add(&mut self, i: usize, k: usize, v: f64) {

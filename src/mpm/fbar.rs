@@ -248,7 +248,9 @@ impl BodySolver {
     /// the logarithm (the standard path adds their symmetric part, see
     /// [`finite_tangent_correction`]).
     pub(super) fn assemble_fbar(&mut self, body: &Body, c: f64) {
-        let pr = self.fbar.as_ref().expect("projection");
+        let Some(pr) = self.fbar.take() else {
+            return;
+        };
         let reach = FBAR_REACH;
         let w = (2 * reach + 1) as usize;
         const NB: usize = BBAR * BBAR;
@@ -310,16 +312,17 @@ impl BodySolver {
                 for &k in &used {
                     let off = ((k / BBAR) as i64 - ly + reach) * w as i64
                         + ((k % BBAR) as i64 - lx + reach);
-                    let rk = self.rank[sj * w * w + off as usize] as usize;
                     // K_IJ = B̄_Iᵀ (D B̄_J).
-                    let c0 = self.colptr[2 * sj] + 2 * rk;
-                    let c1 = self.colptr[2 * sj + 1] + 2 * rk;
-                    self.values[c0] += dot(&bb[k][0], &db[l][0]);
-                    self.values[c0 + 1] += dot(&bb[k][1], &db[l][0]);
-                    self.values[c1] += dot(&bb[k][0], &db[l][1]);
-                    self.values[c1 + 1] += dot(&bb[k][1], &db[l][1]);
+                    let kij = [
+                        dot(&bb[k][0], &db[l][0]),
+                        dot(&bb[k][1], &db[l][0]),
+                        dot(&bb[k][0], &db[l][1]),
+                        dot(&bb[k][1], &db[l][1]),
+                    ];
+                    self.add_block(sl[k] as usize, sj, off as usize, kij);
                 }
             }
         }
+        self.fbar = Some(pr);
     }
 }

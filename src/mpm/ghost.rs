@@ -95,18 +95,18 @@ impl BodySolver {
     pub(super) fn assemble_ghost(&mut self, c: f64, reach: i64) {
         let w = (2 * reach + 1) as usize;
         let g = c * self.ghost_gamma;
-        for line in &self.ghost_lines {
+        let lines = std::mem::take(&mut self.ghost_lines);
+        for line in &lines {
             for a in 0..4 {
                 for b in 0..4 {
                     let (si, sj) = (line[a] as usize, line[b] as usize);
                     let (ni, nj) = (self.nodes[si], self.nodes[sj]);
                     let off = (ni[1] - nj[1] + reach) * w as i64 + (ni[0] - nj[0] + reach);
-                    let r = self.rank[sj * w * w + off as usize] as usize;
                     let k = g * GHOST_STENCIL[a] * GHOST_STENCIL[b];
-                    self.values[self.colptr[2 * sj] + 2 * r] += k;
-                    self.values[self.colptr[2 * sj + 1] + 2 * r + 1] += k;
+                    self.add_block(si, sj, off as usize, [k, 0.0, 0.0, k]);
                 }
             }
         }
+        self.ghost_lines = lines;
     }
 }

@@ -104,9 +104,8 @@ pub struct BodySolver {
     /// small kinematics and with the volumetric projection (F-bar).
     finite_correction: Vec<[f64; 16]>,
     grad_du: Vec<Mat2>,
-    // Iteration matrix in CSC (full symmetric pattern; only the lower side is read).
-    colptr: Vec<usize>,
-    rowidx: Vec<usize>,
+    /// Values of the iteration matrix on `symbolic_mat` (CSC, full symmetric pattern; only
+    /// the lower side is read), for bodies too wide for the band.
     values: Vec<f64>,
     /// Position of each neighbour within a node's column of the pattern, for offsets
     /// within ±`pattern_reach` nodes: `rank[j·w² + (dy + reach)·w + dx + reach]`,

@@ -13,59 +13,138 @@ use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::math::banded::{dot, BandedCholesky};
 
+/// The stiffness of one 4×4 stencil: entry `[l][k]` couples row node I = k with column
+/// node J = l of the stencil (N·s/m per m/s, once scaled by θ²h²V), by component pair.
+#[derive(Clone, Copy)]
+struct StencilBlock {
+    xx: [[f64; 16]; 16],
+    xy: [[f64; 16]; 16],
+    yx: [[f64; 16]; 16],
+    yy: [[f64; 16]; 16],
+}
+
+impl Default for StencilBlock {
+    fn default() -> Self {
+        StencilBlock {
+            xx: [[0.0; 16]; 16],
+            xy: [[0.0; 16]; 16],
+            yx: [[0.0; 16]; 16],
+            yy: [[0.0; 16]; 16],
+        }
+    }
+}
+
+/// [`BodySolver::add_point_stiffnesses`] as a `pulp` operation.
+struct PointStiffnesses<'a> {
+    solver: &'a mut BodySolver,
+    body: &'a Body,
+    c: f64,
+}
+
+impl pulp::WithSimd for PointStiffnesses<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.solver.add_point_stiffnesses_impl(self.body, self.c)
+    }
+}
+
 /// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
 /// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies).
 const BANDED_MAX_BANDWIDTH: usize = 160;
 
 impl BodySolver {
+    /// The coupling pattern of the active nodes within `reach` nodes: the rank table, the
+    /// half-bandwidth and, for bodies too wide for the band, the sparse (CSC) pattern.
     fn build_pattern(&mut self, reach: i64) {
         let n = self.nodes.len();
         let w = (2 * reach + 1) as usize;
         self.rank.clear();
         self.rank.resize(n * w * w, -1);
-        self.colptr.clear();
-        self.rowidx.clear();
-        self.colptr.push(0);
-        let mut nb = Vec::with_capacity(w * w);
+        let mut max_offset = 0usize;
         for j in 0..n {
-            nb.clear();
             let nj = self.nodes[j];
+            let mut count = 0i16;
             for dy in -reach..=reach {
                 for dx in -reach..=reach {
                     if let Some(s) = self.slot([nj[0] + dx, nj[1] + dy]) {
                         self.rank[j * w * w + ((dy + reach) * w as i64 + dx + reach) as usize] =
-                            nb.len() as i16;
-                        nb.push(s);
+                            count;
+                        count += 1;
+                        max_offset = max_offset.max(s.saturating_sub(j));
                     }
                 }
             }
-            for _c in 0..2 {
-                for &s in &nb {
-                    self.rowidx.push(2 * s);
-                    self.rowidx.push(2 * s + 1);
-                }
-                self.colptr.push(self.rowidx.len());
-            }
         }
-        let ndof = 2 * n;
-        self.bandwidth = 0;
-        for j in 0..ndof {
-            for &r in &self.rowidx[self.colptr[j]..self.colptr[j + 1]] {
-                if r > j {
-                    self.bandwidth = self.bandwidth.max(r - j);
-                }
-            }
-        }
-        self.symbolic_mat = Some(SymbolicSparseColMat::new_checked(
-            ndof,
-            ndof,
-            self.colptr.clone(),
-            None,
-            self.rowidx.clone(),
-        ));
+        // Largest row − column: dof 2s + 1 of a node against dof 2j of one s − j below.
+        self.bandwidth = if n == 0 { 0 } else { 2 * max_offset + 1 };
+        self.symbolic_mat = None;
         self.symbolic = None;
+        self.factor = None;
+        if self.bandwidth > BANDED_MAX_BANDWIDTH {
+            self.banded = None;
+            let (mut colptr, mut rowidx) = (vec![0usize], Vec::new());
+            for j in 0..n {
+                let nj = self.nodes[j];
+                let start = rowidx.len();
+                for dy in -reach..=reach {
+                    for dx in -reach..=reach {
+                        if let Some(s) = self.slot([nj[0] + dx, nj[1] + dy]) {
+                            rowidx.push(2 * s);
+                            rowidx.push(2 * s + 1);
+                        }
+                    }
+                }
+                colptr.push(rowidx.len());
+                rowidx.extend_from_within(start..);
+                colptr.push(rowidx.len());
+            }
+            let ndof = 2 * n;
+            self.symbolic_mat = Some(SymbolicSparseColMat::new_checked(
+                ndof, ndof, colptr, None, rowidx,
+            ));
+        }
         self.pattern_nodes = self.nodes.clone();
         self.pattern_reach = reach;
+    }
+
+    /// Whether the iteration matrix is assembled into the band (and factorised by the
+    /// banded Cholesky) rather than into the sparse pattern.
+    fn is_banded(&self) -> bool {
+        self.symbolic_mat.is_none()
+    }
+
+    /// Adds the 2×2 block (K_xx, K_yx, K_xy, K_yy) coupling row node `si` with column
+    /// node `sj` (slots), `off` the neighbour offset of `si` in `sj`'s rank table row.
+    /// The band keeps the lower triangle only: every assembly loop visits both (I, J) and
+    /// (J, I), so the upper entries are their transposes.
+    #[inline(always)]
+    pub(super) fn add_block(&mut self, si: usize, sj: usize, off: usize, k: [f64; 4]) {
+        if let Some(band) = self.banded.as_mut() {
+            if si > sj {
+                band.add(2 * si, 2 * sj, k[0]);
+                band.add(2 * si + 1, 2 * sj, k[1]);
+                band.add(2 * si, 2 * sj + 1, k[2]);
+                band.add(2 * si + 1, 2 * sj + 1, k[3]);
+            } else if si == sj {
+                band.add(2 * si, 2 * sj, k[0]);
+                band.add(2 * si + 1, 2 * sj, k[1]);
+                band.add(2 * si + 1, 2 * sj + 1, k[3]);
+            }
+            return;
+        }
+        let w2 = ((2 * self.pattern_reach + 1) * (2 * self.pattern_reach + 1)) as usize;
+        let r = self.rank[sj * w2 + off] as usize;
+        let sym = self.symbolic_mat.as_ref().expect("sparse pattern");
+        let (c0, c1) = (
+            sym.col_ptr()[2 * sj] + 2 * r,
+            sym.col_ptr()[2 * sj + 1] + 2 * r,
+        );
+        self.values[c0] += k[0];
+        self.values[c0 + 1] += k[1];
+        self.values[c1] += k[2];
+        self.values[c1 + 1] += k[3];
     }
 
     /// Assembles M̂ = M + θ²h²K_T from the tangents of the last [`residual`] call and
@@ -80,21 +159,28 @@ impl BodySolver {
     #[doc(hidden)]
     pub fn assemble_iteration_matrix(&mut self, body: &Body, p: &StepParams) {
         let reach = if self.fbar.is_some() { FBAR_REACH } else { 3 };
-        if self.symbolic_mat.is_none()
-            || self.pattern_nodes != self.nodes
-            || self.pattern_reach != reach
-        {
+        if self.rank.is_empty() || self.pattern_nodes != self.nodes || self.pattern_reach != reach {
             self.build_pattern(reach);
         }
-        self.values.clear();
-        self.values.resize(self.rowidx.len(), 0.0);
+        let ndof = self.ndof();
+        if self.is_banded() {
+            // The band is reused from step to step (zeroed), the sparse values dropped.
+            self.values = Vec::new();
+            match self.banded.as_mut() {
+                Some(b) if b.size() == ndof && b.bandwidth() == self.bandwidth => b.clear(),
+                _ => self.banded = Some(BandedCholesky::zeros(ndof, self.bandwidth)),
+            }
+        } else {
+            let nnz = self.symbolic_mat.as_ref().map_or(0, |m| m.row_idx().len());
+            self.values.clear();
+            self.values.resize(nnz, 0.0);
+        }
         let c = p.theta * p.theta * p.dt * p.dt;
         let w = (2 * reach + 1) as usize;
-        for (i, m) in self.mass.iter().enumerate() {
-            let center = (reach as usize) * (w + 1); // offset (0, 0)
-            let r = self.rank[i * w * w + center] as usize;
-            self.values[self.colptr[2 * i] + 2 * r] += m;
-            self.values[self.colptr[2 * i + 1] + 2 * r + 1] += m;
+        let center = (reach as usize) * (w + 1); // offset (0, 0)
+        for i in 0..self.mass.len() {
+            let m = self.mass[i];
+            self.add_block(i, i, center, [m, 0.0, 0.0, m]);
         }
         if !self.ghost_lines.is_empty() {
             self.assemble_ghost(c, reach);
@@ -103,67 +189,103 @@ impl BodySolver {
             self.assemble_fbar(body, c);
             return;
         }
-        for q in 0..body.points.len() {
-            self.add_point_stiffness(q, c * body.points.volume[q]);
+        self.add_point_stiffnesses(body, c);
+    }
+
+    /// Adds every point's stiffness θ²h²V_q B_Iᵀ D B_J. Points whose stencils cover the same
+    /// 4×4 nodes are summed into one dense 16 × 16 block of 2×2 entries, which is then
+    /// added to the sparse values once: the scatter is done per occupied cell, not per
+    /// point. Compiled for the CPU's widest SIMD (elementwise, so with the same rounding
+    /// on every CPU).
+    fn add_point_stiffnesses(&mut self, body: &Body, c: f64) {
+        pulp::Arch::new().dispatch(PointStiffnesses {
+            solver: self,
+            body,
+            c,
+        })
+    }
+
+    #[inline(always)]
+    fn add_point_stiffnesses_impl(&mut self, body: &Body, c: f64) {
+        let n = body.points.len();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_unstable_by_key(|&q| {
+            let b = self.stencils[q].base;
+            (b[1], b[0])
+        });
+        let mut i = 0;
+        while i < n {
+            let base = self.stencils[order[i]].base;
+            let mut kb = StencilBlock::default();
+            let mut j = i;
+            while j < n && self.stencils[order[j]].base == base {
+                let q = order[j];
+                self.point_stiffness(q, c * body.points.volume[q], &mut kb);
+                j += 1;
+            }
+            self.scatter_stencil_block(order[i], &kb);
+            i = j;
         }
     }
 
-    /// Adds point `q`'s stiffness B_Iᵀ D B_J over its active stencil nodes, scaled by
+    /// Adds point `q`'s stiffness B_Iᵀ D B_J over its 4×4 stencil nodes, scaled by
     /// `scale` = θ²h² V_q (s² m²/m), with the finite-kinematics correction when there
-    /// is one.
-    fn add_point_stiffness(&mut self, q: usize, scale: f64) {
+    /// is one, to the stencil block `kb` (every stencil node, active or not: only the
+    /// active ones are scattered).
+    #[inline(always)]
+    fn point_stiffness(&self, q: usize, scale: f64, kb: &mut StencilBlock) {
         let st = &self.stencils[q];
         let d = self.tangents[q] * scale;
-        let sl = &self.slots[q];
+        let gx: [f64; 16] = std::array::from_fn(|k| st.g[k].x);
+        let gy: [f64; 16] = std::array::from_fn(|k| st.g[k].y);
         // D·B_J for each stencil node J (3×2), B_J = [[gx,0],[0,gy],[gy,gx]].
-        let mut db = [[0.0f64; 6]; 16];
-        for (l, _) in active(sl) {
-            let g = st.g[l];
-            for r in 0..3 {
-                db[l][2 * r] = d[(r, 0)] * g.x + d[(r, 2)] * g.y;
-                db[l][2 * r + 1] = d[(r, 1)] * g.y + d[(r, 2)] * g.x;
+        for l in 0..16 {
+            let e: [f64; 6] = std::array::from_fn(|i| {
+                let r = i / 2;
+                if i % 2 == 0 {
+                    d[(r, 0)] * gx[l] + d[(r, 2)] * gy[l]
+                } else {
+                    d[(r, 1)] * gy[l] + d[(r, 2)] * gx[l]
+                }
+            });
+            // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I = k, columns (x, y) of node J = l.
+            for k in 0..16 {
+                kb.xx[l][k] += gx[k] * e[0] + gy[k] * e[4];
+                kb.xy[l][k] += gx[k] * e[1] + gy[k] * e[5];
+                kb.yx[l][k] += gy[k] * e[2] + gx[k] * e[4];
+                kb.yy[l][k] += gy[k] * e[3] + gx[k] * e[5];
             }
         }
-        // Finite kinematics: C·g_J, cg[l][2a + b][c] = Σ_d C[(a,b),(c,d)] g_J,d, with C
-        // the point's `finite_tangent_correction`; K_IJ[a][c] += Σ_b g_I,b cg[(a,b)][c].
-        let correction = self.finite_correction.get(q).map(|cq| {
-            let mut cg = [[[0.0f64; 2]; 4]; 16];
-            for (l, _) in active(sl) {
-                let g = st.g[l];
-                for r in 0..4 {
-                    for cc in 0..2 {
-                        cg[l][r][cc] =
-                            scale * (cq[4 * r + 2 * cc] * g.x + cq[4 * r + 2 * cc + 1] * g.y);
-                    }
+        // Finite kinematics: C·g_J, cg[2a + b][c] = Σ_d C[(a,b),(c,d)] g_J,d, with C the
+        // point's `finite_tangent_correction`; K_IJ[a][c] += Σ_b g_I,b cg[(a,b)][c].
+        if let Some(cq) = self.finite_correction.get(q) {
+            for l in 0..16 {
+                let cg: [[f64; 2]; 4] = std::array::from_fn(|r| {
+                    std::array::from_fn(|cc| {
+                        scale * (cq[4 * r + 2 * cc] * gx[l] + cq[4 * r + 2 * cc + 1] * gy[l])
+                    })
+                });
+                for k in 0..16 {
+                    kb.xx[l][k] += gx[k] * cg[0][0] + gy[k] * cg[1][0];
+                    kb.xy[l][k] += gx[k] * cg[0][1] + gy[k] * cg[1][1];
+                    kb.yx[l][k] += gx[k] * cg[2][0] + gy[k] * cg[3][0];
+                    kb.yy[l][k] += gx[k] * cg[2][1] + gy[k] * cg[3][1];
                 }
             }
-            cg
-        });
-        for (l, sj) in active(sl) {
+        }
+    }
+
+    /// Adds the stencil block `kb` (see [`point_stiffness`]) of point `q`'s 4×4 nodes to
+    /// the sparse values (column node J = l, row node I = k).
+    #[inline(always)]
+    fn scatter_stencil_block(&mut self, q: usize, kb: &StencilBlock) {
+        let sl = self.slots[q];
+        for (l, sj) in active(&sl) {
             let (lx, ly) = ((l % 4) as i64, (l / 4) as i64);
-            for (k, _) in active(sl) {
-                let g = st.g[k];
+            for (k, si) in active(&sl) {
                 let off = ((k / 4) as i64 - ly + 3) * 7 + ((k % 4) as i64 - lx + 3);
-                let r = self.rank[sj * 49 + off as usize] as usize;
-                // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I, columns (x, y) of node J.
-                let e = &db[l];
-                let mut kxx = g.x * e[0] + g.y * e[4];
-                let mut kxy = g.x * e[1] + g.y * e[5];
-                let mut kyx = g.y * e[2] + g.x * e[4];
-                let mut kyy = g.y * e[3] + g.x * e[5];
-                if let Some(cg) = &correction {
-                    let e = &cg[l];
-                    kxx += g.x * e[0][0] + g.y * e[1][0];
-                    kxy += g.x * e[0][1] + g.y * e[1][1];
-                    kyx += g.x * e[2][0] + g.y * e[3][0];
-                    kyy += g.x * e[2][1] + g.y * e[3][1];
-                }
-                let c0 = self.colptr[2 * sj] + 2 * r;
-                let c1 = self.colptr[2 * sj + 1] + 2 * r;
-                self.values[c0] += kxx;
-                self.values[c0 + 1] += kyx;
-                self.values[c1] += kxy;
-                self.values[c1 + 1] += kyy;
+                let e = [kb.xx[l][k], kb.yx[l][k], kb.xy[l][k], kb.yy[l][k]];
+                self.add_block(si, sj, off as usize, e);
             }
         }
     }
@@ -173,29 +295,16 @@ impl BodySolver {
     #[doc(hidden)]
     pub fn factorize_assembled(&mut self, body: usize, step: u64) -> Result<()> {
         let ndof = self.ndof();
-        if self.bandwidth <= BANDED_MAX_BANDWIDTH {
-            let mut band = BandedCholesky::zeros(ndof, self.bandwidth);
-            for j in 0..ndof {
-                for k in self.colptr[j]..self.colptr[j + 1] {
-                    let r = self.rowidx[k];
-                    if r >= j {
-                        band.add(r, j, self.values[k]);
-                    }
-                }
-            }
-            band.factorize().map_err(|i| Error::Factorization {
+        if let Some(band) = self.banded.as_mut() {
+            return band.factorize().map_err(|i| Error::Factorization {
                 step,
                 body,
                 message: format!(
                     "iteration matrix M + θ²h²K is not positive definite (pivot {i} of {ndof}, node {:?})",
                     self.nodes[i / 2]
                 ),
-            })?;
-            self.banded = Some(band);
-            self.factor = None;
-            return Ok(());
+            });
         }
-        self.banded = None;
         let sym = self.symbolic_mat.as_ref().expect("pattern built");
         if self.symbolic.is_none() {
             self.symbolic = Some(
@@ -220,19 +329,34 @@ impl BodySolver {
         Ok(())
     }
 
-    /// The iteration matrix M̂ = M + θ²h²K_T assembled by the last [`factorize`] call, as a
-    /// dense ndof × ndof matrix in column-major order (dof 2i + c: component c of active
-    /// node i). For tests (finite-difference checks of the tangent); O(ndof²) memory.
+    /// The iteration matrix M̂ = M + θ²h²K_T left by the last
+    /// [`assemble_iteration_matrix`] call (before it is factorised: the band is factorised
+    /// in place), as a dense ndof × ndof matrix in column-major order (dof 2i + c:
+    /// component c of active node i). For tests (finite-difference checks of the
+    /// tangent); O(ndof²) memory.
     #[doc(hidden)]
     pub fn iteration_matrix_dense(&self) -> Vec<f64> {
         let n = self.ndof();
         let mut a = vec![0.0; n * n];
-        if self.values.len() != self.rowidx.len() || self.colptr.len() != n + 1 {
+        if let Some(band) = &self.banded {
+            for j in 0..n {
+                for i in j..n.min(j + band.bandwidth() + 1) {
+                    let v = band.get(i, j);
+                    a[j * n + i] = v;
+                    a[i * n + j] = v;
+                }
+            }
+            return a;
+        }
+        let Some(sym) = &self.symbolic_mat else {
+            return a;
+        };
+        if self.values.len() != sym.row_idx().len() {
             return a;
         }
         for j in 0..n {
-            for k in self.colptr[j]..self.colptr[j + 1] {
-                a[j * n + self.rowidx[k]] = self.values[k];
+            for k in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+                a[j * n + sym.row_idx()[k]] = self.values[k];
             }
         }
         a

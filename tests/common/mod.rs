@@ -40,7 +40,7 @@ pub fn assembled_stiffness(
 ) -> Vec<f64> {
     let n = s.ndof();
     s.residual(body, mat, v, p);
-    s.factorize(body, p, 0).unwrap();
+    s.assemble_iteration_matrix(body, p);
     let mut a = s.iteration_matrix_dense();
     for (i, m) in s.mass.iter().enumerate() {
         a[(2 * i) * n + 2 * i] -= m;
