@@ -813,3 +813,64 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
     );
     assert!(vm_max[1] > 100.0 * vm_max[0].max(1e-6 * YOUNG / 100.0));
 }
+
+/// The body's block of the Delassus operator, `BodySolver::compliance`, is HᵀM̂⁻¹H for
+/// sparse columns H like a contact's (a direction spread over 4×4 nodes with spline-like
+/// weights), on the banded factor (a disc 8 cells across) and on the sparse one (27 cells
+/// across, half-bandwidth above the banded limit): compared with a dense LU solve of the
+/// assembled M̂. Both are backward-stable solves of the same SPD matrix, κ(M̂) ≲ 10⁶ here
+/// (θ²h²K against M), so they agree to ~κ·ε ≈ 1e-10 of the largest entry; the bound is
+/// 1e-8. W must also be symmetric to the same bound.
+#[test]
+fn body_compliance_is_the_delassus_block() {
+    let mut rng = Lcg(7);
+    for (radius, label) in [(0.012, "banded"), (0.04, "sparse")] {
+        let cell = 3e-3;
+        let center = Vec2::new(0.0505, 0.0497);
+        let body = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
+        let p = tangent_params(Kinematics::Small, 0.3);
+        let mut s = BodySolver::default();
+        s.particle_to_grid(&body, cell, Vec2::zeros());
+        let v = s.v_n.clone();
+        s.residual(&body, &elastic(), &v, &p);
+        s.assemble_iteration_matrix(&body, &p);
+        let n = s.ndof();
+        let a = nalgebra::DMatrix::from_column_slice(n, n, &s.iteration_matrix_dense());
+        s.factorize_assembled(0, 0).unwrap();
+        assert_eq!(s.bandwidth() > 160, label == "sparse", "{label}: path");
+        // 12 contact-like columns: 16 consecutive-ish nodes from a random start.
+        let cols: Vec<Vec<(usize, f64)>> = (0..12)
+            .map(|_| {
+                let first = ((rng.next() * 0.5 + 0.5) * (n / 2 - 20) as f64) as usize;
+                let dir = Vec2::new(rng.next(), rng.next()).normalize();
+                (0..16)
+                    .flat_map(|k| {
+                        let w = (1.0 + rng.next()) / 16.0;
+                        let node = first + k + (k / 4) * 3;
+                        [(2 * node, w * dir.x), (2 * node + 1, w * dir.y)]
+                    })
+                    .filter(|e| e.0 < n)
+                    .collect()
+            })
+            .collect();
+        let w = s.compliance(&cols);
+        let m = cols.len();
+        let mut h = nalgebra::DMatrix::zeros(n, m);
+        for (c, col) in cols.iter().enumerate() {
+            for &(dof, val) in col {
+                h[(dof, c)] += val;
+            }
+        }
+        let y = a.clone().lu().solve(&h).expect("M̂ is regular");
+        let w_ref = h.transpose() * y;
+        let wmax = w_ref.iter().fold(0.0f64, |x, v| x.max(v.abs()));
+        for c in 0..m {
+            for r in 0..m {
+                let e = (w[c * m + r] - w_ref[(r, c)]).abs() / wmax;
+                assert!(e < 1e-8, "{label}: W[{r}][{c}] off by {e:.1e} of max");
+                let asym = (w[c * m + r] - w[r * m + c]).abs() / wmax;
+                assert!(asym < 1e-8, "{label}: asymmetry {asym:.1e}");
+            }
+        }
+    }
+}
