@@ -61,8 +61,10 @@ fn at(x: &[f64], y: &[f64], at: f64) -> f64 {
 }
 
 /// The elastic single disc (24 cells across, the shipped 0.5 m/s with its ramp) from 30×
-/// the explicit limit t_e = cell/c_p = 12.8 µs down to 0.078 t_e (2.6 decades of dt):
-/// σyy at ε = 0.01, 0.02 and 0.05 must agree within 1% between neighbouring steps.
+/// the explicit limit t_e = cell/c_p = 12.8 µs down to 0.03 t_e (3.8e-4 to 3.8e-7 s,
+/// three decades of dt): σyy at ε = 0.01, 0.02 and 0.05 must agree within 1% between
+/// neighbouring steps (the shortest step, the dearest run, is taken to ε = 0.021 and
+/// compared at 0.01 and 0.02 only).
 /// Why 1%: the bound for runs within a factor 10 of each other; measured 0.85%
 /// at most (ε = 0.02, 1e-4 against 1e-5 s). At 12 cells the disc rings after the
 /// contacts close (a physical transient of the 0.5 m/s loading, ±3% of σyy, which short
@@ -71,29 +73,49 @@ fn at(x: &[f64], y: &[f64], at: f64) -> f64 {
 #[test]
 fn single_disc_converges_as_dt_goes_to_zero() {
     let dir = tempfile::tempdir().unwrap();
-    let dts = [3.8e-4, 1e-4, 1e-5, 1e-6];
+    let dts = [3.8e-4, 1e-4, 1e-5, 1e-6, 3.8e-7];
     let strains = [0.01, 0.02, 0.05];
     let mut curves = Vec::new();
     for (k, dt) in dts.iter().enumerate() {
+        let last = k + 1 == dts.len();
         let h = run(
             "single_disc.rhai",
             &dir.path().join(format!("dt{k}")),
             &[
                 "cells=24".into(),
-                "strain_max=0.051".into(),
+                if last {
+                    "strain_max=0.021"
+                } else {
+                    "strain_max=0.051"
+                }
+                .into(),
                 format!("dt={dt}"),
                 "vtk_every=1.0".into(),
             ],
         );
         let (e, s) = (col(&h, "strain_yy"), col(&h, "stress_yy"));
-        curves.push(strains.map(|x| at(e, s, x)));
+        let reached = *e.last().unwrap();
+        curves.push(strains.map(|x| {
+            if x <= reached {
+                Some(at(e, s, x))
+            } else {
+                None
+            }
+        }));
     }
     for (k, c) in curves.iter().enumerate() {
         eprintln!("dt = {:e} s: σyy at ε = {strains:?}: {c:?} Pa", dts[k]);
     }
     for k in 1..curves.len() {
         for j in 0..strains.len() {
-            let (a, b) = (curves[k - 1][j], curves[k][j]);
+            let (Some(a), Some(b)) = (curves[k - 1][j], curves[k][j]) else {
+                assert!(
+                    j == 2 && k + 1 == curves.len(),
+                    "run {k} missed ε = {}",
+                    strains[j]
+                );
+                continue;
+            };
             let rel = (a - b).abs() / b.abs();
             assert!(
                 rel <= 0.01,
