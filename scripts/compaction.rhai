@@ -58,6 +58,7 @@ let dt_default = if !valid { 5.0e-6 } else if dt_ratio > 0.0 { dt_ratio * d_mean
 let dt = param("dt", dt_default);
 let vtk_every = param("vtk_every", 0.02);  // packing-fraction interval between snapshots; 0: final state only
 let vtk_precision = param("vtk_precision", "float32"); // VTK float type: "float32" | "float64"
+let force_chains = param("force_chains", false); // also write contacts.pvd and force_chains.pvd
 let compare = param("compare", false);     // the four materials of Figs. 3–5
 
 if material != "plastic" && material != "elastic" {
@@ -110,6 +111,7 @@ for run in runs {
     }
     let s = scene(settings);
     s.vtk_precision = vtk_precision;
+    s.write_contacts = force_chains;
     for d in p.discs {
         s.add_disc(#{ center: d.center, radius: d.radius, material: mat });
     }

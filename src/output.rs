@@ -9,7 +9,8 @@ use crate::contact::Partner;
 use crate::error::{Error, Result};
 use crate::io::history::{History, Row};
 use crate::io::vtk::{
-    ContactFrame, OutlineFrame, ParticleFrame, Precision, VtkOptions, VtkSeries, WallFrame,
+    ContactFrame, ForceChainFrame, OutlineFrame, ParticleFrame, Precision, VtkOptions, VtkSeries,
+    WallFrame,
 };
 use crate::scene::Scene;
 
@@ -23,7 +24,9 @@ pub struct Output {
     outlines: VtkSeries,
     walls: VtkSeries,
     contacts: Option<VtkSeries>,
-    /// Write `contacts.pvd` with each VTK snapshot.
+    force_chains: Option<VtkSeries>,
+    /// Write `contacts.pvd` (one point per contact) and `force_chains.pvd` (one line per
+    /// force-carrying pair) with each VTK snapshot.
     pub write_contacts: bool,
     /// Encoding of the VTK frames (zlib, `Float32` unless the script asks otherwise).
     vtk: VtkOptions,
@@ -54,6 +57,7 @@ impl Output {
             outlines: VtkSeries::new(dir, "outlines")?,
             walls: VtkSeries::new(dir, "walls")?,
             contacts: None,
+            force_chains: None,
             write_contacts: false,
             vtk: VtkOptions::default(),
             hold_flush: false,
@@ -102,6 +106,7 @@ impl Output {
             outlines,
             walls,
             contacts: series("contacts")?,
+            force_chains: series("force_chains")?,
             write_contacts: false,
             vtk: VtkOptions::default(),
             hold_flush: true,
@@ -201,6 +206,9 @@ impl Output {
         if let Some(c) = self.contacts.as_mut() {
             c.set_options(self.vtk)?;
         }
+        if let Some(c) = self.force_chains.as_mut() {
+            c.set_options(self.vtk)?;
+        }
         Ok(())
     }
 
@@ -219,6 +227,15 @@ impl Output {
             }
             let f = contact_frame(scene);
             self.contacts.as_mut().expect("created").write(step, &f)?;
+            if self.force_chains.is_none() {
+                self.force_chains =
+                    Some(VtkSeries::new(&self.dir, "force_chains")?.with_options(self.vtk)?);
+            }
+            let f = force_chain_frame(scene);
+            self.force_chains
+                .as_mut()
+                .expect("created")
+                .write(step, &f)?;
         }
         Ok(())
     }
@@ -313,6 +330,78 @@ pub fn outline_frame(scene: &Scene) -> OutlineFrame {
         f.body.push(b.id as u32);
         f.mean_stress.push(s.map(|x| x * inv));
         f.mean_von_mises.push(vm * inv);
+    }
+    f
+}
+
+/// The force-carrying pairs of the last step: its contacts with a positive normal
+/// impulse, grouped by pair (a body pair whatever its contacts' direction), forces = the
+/// impulses over that step's size. Body centres are volume-weighted means of the points.
+pub fn force_chain_frame(scene: &Scene) -> ForceChainFrame {
+    use std::collections::BTreeMap;
+    let h = if scene.last.dt > 0.0 {
+        scene.last.dt
+    } else {
+        scene.settings.dt
+    };
+    let centre = |b: usize| {
+        let p = &scene.bodies[b].points;
+        let (mut c, mut v) = (crate::math::Vec2::zeros(), 0.0);
+        for i in 0..p.len() {
+            c += p.volume[i] * p.position[i];
+            v += p.volume[i];
+        }
+        if v > 0.0 {
+            c / v
+        } else {
+            c
+        }
+    };
+    // Per pair: Σ fn, the total force (on the second body of a body pair, on the body of
+    // a wall pair), Σ fn·x (for the force-weighted contact point) and the contact count.
+    struct Acc {
+        normal: f64,
+        force: crate::math::Vec2,
+        weighted_point: crate::math::Vec2,
+        count: u32,
+    }
+    let mut pairs: BTreeMap<(i64, i64), Acc> = BTreeMap::new();
+    for c in scene.contacts.iter().filter(|c| c.impulse[0] > 0.0) {
+        let fnormal = c.impulse[0] / h;
+        // Force on body b.
+        let f = (c.impulse[0] * c.normal + c.impulse[1] * c.tangent()) / h;
+        let (key, f) = match c.a {
+            Partner::Body { body } if body < c.b => ((body as i64, c.b as i64), f),
+            Partner::Body { body } => ((c.b as i64, body as i64), -f),
+            Partner::Wall { wall } => ((c.b as i64, -1 - wall as i64), f),
+        };
+        let e = pairs.entry(key).or_insert(Acc {
+            normal: 0.0,
+            force: crate::math::Vec2::zeros(),
+            weighted_point: crate::math::Vec2::zeros(),
+            count: 0,
+        });
+        e.normal += fnormal;
+        e.force += f;
+        e.weighted_point += fnormal * c.point;
+        e.count += 1;
+    }
+    let mut f = ForceChainFrame {
+        time: scene.time,
+        ..Default::default()
+    };
+    for ((a, b), acc) in pairs {
+        let from = centre(a as usize);
+        let to = if b >= 0 {
+            centre(b as usize)
+        } else {
+            acc.weighted_point / acc.normal
+        };
+        f.segments.push([[from.x, from.y], [to.x, to.y]]);
+        f.bodies.push([a, b]);
+        f.normal_force.push(acc.normal);
+        f.force.push(acc.force.norm());
+        f.contacts.push(acc.count);
     }
     f
 }

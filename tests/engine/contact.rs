@@ -626,6 +626,52 @@ fn contacts_pvd_holds_the_contact_points() {
         }
     }
     assert!(with_contacts >= 3, "{with_contacts} frames with contacts");
+
+    // force_chains.pvd: one frame per snapshot; while the discs touch, exactly one line,
+    // between the two disc centres (head-on along x: the centres start at ∓(R + gap/2),
+    // R = 30 mm, and move by at most 2.5 mm in the run, on y = 0), carrying the sum of that
+    // frame's contact normal forces. Both files hold Float32: the sums agree to ~1e-6.
+    let chains = std::fs::read_to_string(out.join("force_chains.pvd")).unwrap();
+    let chain_entries = mpmcd::io::vtk::parse_pvd(&chains).unwrap();
+    assert_eq!(
+        chain_entries.len(),
+        entries.len(),
+        "one chain frame per snapshot"
+    );
+    let mut lines = 0;
+    for (e, ce) in entries.iter().zip(&chain_entries) {
+        let contacts = mpmcd::io::vtk::read_vtu(out.join(&e.file)).unwrap();
+        let chain = mpmcd::io::vtk::read_vtu(out.join(&ce.file)).unwrap();
+        if contacts.points.is_empty() {
+            assert!(chain.cell_types.is_empty(), "a chain without contacts");
+            continue;
+        }
+        assert_eq!(chain.cell_types, vec![3], "one VTK_LINE for the one pair");
+        lines += 1;
+        assert_eq!(chain.cell_array("bodies").unwrap().tuple(0), &[0.0, 1.0]);
+        let sum: f64 = contacts
+            .point_array("normal_force")
+            .unwrap()
+            .values
+            .iter()
+            .sum();
+        let fn_chain = chain.cell_array("normal_force").unwrap().tuple(0)[0];
+        assert!(
+            (fn_chain / sum - 1.0).abs() < 1e-5,
+            "chain {fn_chain} N/m, contacts {sum}"
+        );
+        let count = chain.cell_array("contacts").unwrap().tuple(0)[0];
+        assert_eq!(count as usize, contacts.points.len());
+        let (a, b) = (chain.points[0], chain.points[1]);
+        for (end, sign) in [(a, -1.0), (b, 1.0)] {
+            let x = sign * end[0];
+            assert!(
+                x > 0.027 && x < 0.034 && end[1].abs() < 1e-3,
+                "ends {a:?} {b:?}"
+            );
+        }
+    }
+    assert_eq!(lines, with_contacts);
 }
 
 // ---------------------------------------------------------------------------------------

@@ -27,8 +27,10 @@
 //! | [`ParticleFrame`] | `VTK_VERTEX` per point | `body` (UInt32), `velocity` (3, m/s), `displacement` (3, m), `stress` (9, Pa, Cauchy, tension positive, full 3×3 row-major with σzz), `von_mises` (Pa), `plastic_strain` (–, left out of a frame where it is zero at every point), `volume` (m² per m) | – |
 //! | [`WallFrame`] | `VTK_LINE` per wall segment (2 points each) | – | `force` (3, N/m), `id` (UInt32) |
 //! | [`OutlineFrame`] | `VTK_POLYGON` per body (its boundary polyline) | – | `body` (UInt32), `mean_stress` (9, Pa, volume average, tension positive), `mean_von_mises` (Pa, volume average) |
+//! | [`ForceChainFrame`] | `VTK_LINE` per force-carrying pair (body centre to body centre; to the mean contact point on a wall) | – | `bodies` (2, Int64; `-1 - wall_id` for walls), `normal_force` (N/m, sum over the pair's contacts), `force` (N/m, magnitude of the pair's total force), `contacts` (UInt32) |
 //! | [`ContactFrame`] | `VTK_VERTEX` per contact | `normal` (3), `normal_force` (N/m), `tangential_force` (N/m), `force` (3, N/m: fn·n + ft·t with t = (−ny, nx)), `bodies` (2, Int64; `-1 - wall_id` for walls) | – |
 
+mod chains;
 mod frames;
 mod outline;
 mod pvd;
@@ -45,6 +47,7 @@ use vtkio::xml::Compressor;
 use super::atomic::{ensure_dir, write_atomic};
 use crate::error::{Error, Result};
 
+pub use chains::ForceChainFrame;
 pub use frames::{ContactFrame, Frame, ParticleFrame, Precision, WallFrame};
 pub use outline::OutlineFrame;
 pub use pvd::{parse_pvd, pvd_text, PvdEntry};

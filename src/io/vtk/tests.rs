@@ -402,3 +402,35 @@ fn parse_pvd_tolerates_other_writers() {
     assert_eq!((e[1].step, e[1].time), (13, 2.0));
     assert!(parse_pvd("<VTKFile type=\"UnstructuredGrid\"/>").is_err());
 }
+
+/// Force chains: one line per pair, its two end points in order, per-pair cell data.
+#[test]
+fn force_chain_frames_are_lines_with_pair_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let chains = ForceChainFrame {
+        time: 0.0,
+        segments: vec![[[0.0, 0.0], [0.01, 0.0]], [[0.01, 0.0], [0.01, -0.004]]],
+        bodies: vec![[0, 1], [1, -3]],
+        normal_force: vec![2.5, 4.0],
+        force: vec![2.5, 4.5],
+        contacts: vec![3, 2],
+    };
+    let mut s = VtkSeries::new(tmp.path(), "force_chains").unwrap();
+    let d = read_vtu(s.write(0, &chains).unwrap()).unwrap();
+    assert_eq!(d.cell_types, vec![3, 3]);
+    assert_eq!(d.connectivity, vec![0, 1, 2, 3]);
+    assert_eq!(d.offsets, vec![2, 4]);
+    assert_eq!(d.points.len(), 4);
+    assert_eq!(
+        d.cell_array("bodies").unwrap().values,
+        vec![0.0, 1.0, 1.0, -3.0]
+    );
+    assert_eq!(d.cell_array("normal_force").unwrap().values, vec![2.5, 4.0]);
+    assert_eq!(d.cell_array("force").unwrap().values, vec![2.5, 4.5]);
+    assert_eq!(d.cell_array("contacts").unwrap().values, vec![3.0, 2.0]);
+    let bad = ForceChainFrame {
+        contacts: vec![1],
+        ..chains
+    };
+    assert!(s.write(1, &bad).is_err(), "mismatched lengths are an error");
+}

@@ -64,7 +64,7 @@ pub(super) fn scene_name(v: &Dynamic) -> RResult<String> {
         ));
     }
     // The frame folders of an unnamed scene's VTK series live in the run's directory.
-    if ["particles", "outlines", "walls", "contacts"].contains(&n.as_str()) {
+    if ["particles", "outlines", "walls", "contacts", "force_chains"].contains(&n.as_str()) {
         return err(format!(
             "`name` = \"{n}\" is reserved (a VTK frame folder); choose another name"
         ));
