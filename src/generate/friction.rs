@@ -37,7 +37,7 @@
 //! are in the accuracy notes of the documentation.
 
 use super::relax::{
-    near_pairs, wall_overlaps, Compressible, Outcome, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
+    near_pairs, Compressible, Outcome, Overlaps, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
 };
 use std::collections::HashMap;
 
@@ -73,13 +73,6 @@ pub(super) struct Dem {
     /// Elastic tangential displacement ξ of each pair (0 when not in contact).
     pub(super) xi: Vec<f64>,
     x_built: Vec<[f64; 2]>,
-}
-
-/// Force statistics of one evaluation.
-pub(super) struct DemStats {
-    pub(super) max_overlap: f64,
-    pub(super) sum_normal: f64,
-    pub(super) contacts: usize,
 }
 
 /// One disc–disc contact of a DEM state: discs, unit normal i → j, normal and tangential
@@ -179,14 +172,10 @@ impl Dem {
 
     /// Contact forces and torques into `f`, `tq`. With `dt` > 0 the tangential
     /// displacements first advance by the relative tangential velocity × `dt`.
-    pub(super) fn forces(&mut self, dt: f64) -> DemStats {
+    pub(super) fn forces(&mut self, dt: f64) -> Overlaps {
         self.f.iter_mut().for_each(|f| *f = [0.0; 2]);
         self.tq.iter_mut().for_each(|t| *t = 0.0);
-        let mut st = DemStats {
-            max_overlap: 0.0,
-            sum_normal: 0.0,
-            contacts: 0,
-        };
+        let mut st = Overlaps::default();
         let cap = self.mu / K_T_RATIO;
         for k in 0..self.pairs.len() {
             let Some((i, j, n, ov)) = self.pair_geometry(k) else {
@@ -207,19 +196,10 @@ impl Dem {
             self.f[j][1] -= fy;
             self.tq[i] += self.r[i] * ft;
             self.tq[j] += self.r[j] * ft;
-            st.max_overlap = st.max_overlap.max(ov);
-            st.sum_normal += ov;
-            st.contacts += 1;
+            st.add(ov);
         }
         for i in 0..self.x.len() {
-            for (ov, axis, sign) in wall_overlaps(self.x[i], self.r[i], self.lx, self.ly) {
-                if ov > 0.0 {
-                    self.f[i][axis] += sign * ov;
-                    st.max_overlap = st.max_overlap.max(ov);
-                    st.sum_normal += ov;
-                    st.contacts += 1;
-                }
-            }
+            st.add_walls(self.x[i], self.r[i], self.lx, self.ly, &mut self.f[i]);
         }
         st
     }
@@ -238,10 +218,10 @@ impl Dem {
         worst
     }
 
-    fn classify(&self, st: &DemStats) -> Option<Outcome> {
+    fn classify(&self, st: &Overlaps) -> Option<Outcome> {
         if st.max_overlap < FREE_OVERLAP {
             Some(Outcome::Free)
-        } else if self.max_residual() < JAMMED_FORCE_RATIO * st.sum_normal / st.contacts as f64 {
+        } else if self.max_residual() < JAMMED_FORCE_RATIO * st.sum / st.contacts as f64 {
             Some(Outcome::Jammed)
         } else {
             None

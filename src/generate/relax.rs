@@ -159,11 +159,41 @@ pub(super) enum Outcome {
     Capped,
 }
 
+/// Overlap statistics of one force evaluation (box units): the largest overlap, their sum
+/// (the total normal force at unit stiffness) and the number of contacts.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Overlaps {
+    pub(super) max_overlap: f64,
+    pub(super) sum: f64,
+    pub(super) contacts: usize,
+}
+
+impl Overlaps {
+    /// Counts one contact of overlap `ov`.
+    #[inline]
+    pub(super) fn add(&mut self, ov: f64) {
+        self.max_overlap = self.max_overlap.max(ov);
+        self.sum += ov;
+        self.contacts += 1;
+    }
+
+    /// Adds the wall contacts of the disc at `x` of radius `r` in the box [0, lx] × [0, ly]:
+    /// their forces (overlap × unit stiffness, along the wall normal) to `f`, their
+    /// overlaps to the statistics.
+    #[inline]
+    pub(super) fn add_walls(&mut self, x: [f64; 2], r: f64, lx: f64, ly: f64, f: &mut [f64; 2]) {
+        for (ov, axis, sign) in wall_overlaps(x, r, lx, ly) {
+            if ov > 0.0 {
+                f[axis] += sign * ov;
+                self.add(ov);
+            }
+        }
+    }
+}
+
 /// Force statistics of one evaluation.
 pub(super) struct ForceStats {
-    max_overlap: f64,
-    sum_overlap: f64,
-    contacts: usize,
+    overlaps: Overlaps,
     max_force: f64,
 }
 
@@ -231,9 +261,7 @@ impl Relax {
             *f = [0.0; 2];
         }
         let mut st = ForceStats {
-            max_overlap: 0.0,
-            sum_overlap: 0.0,
-            contacts: 0,
+            overlaps: Overlaps::default(),
             max_force: 0.0,
         };
         for &(i, j) in &self.pairs {
@@ -256,19 +284,11 @@ impl Relax {
             self.f[i][1] -= ov * ny;
             self.f[j][0] += ov * nx;
             self.f[j][1] += ov * ny;
-            st.max_overlap = st.max_overlap.max(ov);
-            st.sum_overlap += ov;
-            st.contacts += 1;
+            st.overlaps.add(ov);
         }
         for i in 0..self.x.len() {
-            for (ov, axis, sign) in wall_overlaps(self.x[i], self.r[i], self.lx, self.ly) {
-                if ov > 0.0 {
-                    self.f[i][axis] += sign * ov;
-                    st.max_overlap = st.max_overlap.max(ov);
-                    st.sum_overlap += ov;
-                    st.contacts += 1;
-                }
-            }
+            st.overlaps
+                .add_walls(self.x[i], self.r[i], self.lx, self.ly, &mut self.f[i]);
             let f = self.f[i];
             st.max_force = st.max_force.max((f[0] * f[0] + f[1] * f[1]).sqrt());
         }
@@ -276,9 +296,10 @@ impl Relax {
     }
 
     pub(super) fn classify(st: &ForceStats) -> Option<Outcome> {
-        if st.max_overlap < FREE_OVERLAP {
+        let o = &st.overlaps;
+        if o.max_overlap < FREE_OVERLAP {
             Some(Outcome::Free)
-        } else if st.max_force < JAMMED_FORCE_RATIO * st.sum_overlap / st.contacts as f64 {
+        } else if st.max_force < JAMMED_FORCE_RATIO * o.sum / o.contacts as f64 {
             Some(Outcome::Jammed)
         } else {
             None
