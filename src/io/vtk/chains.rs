@@ -2,13 +2,10 @@
 //! way granular-physics users draw the contact network, with the pair's total contact
 //! force as cell data.
 
-use vtkio::model::{
-    Attribute, Attributes, CellType, Cells, DataArray, ElementType, UnstructuredGridPiece,
-    VertexNumbers,
-};
+use vtkio::model::{Attributes, CellType, UnstructuredGridPiece};
 
-use super::frames::{Frame, Precision};
-use crate::error::{Error, Result};
+use super::frames::{check_len, generic, points_3d, simple_cells, Frame, Precision};
+use crate::error::Result;
 
 /// The force-carrying pairs at one instant. Every vector has one entry per pair.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -29,14 +26,6 @@ pub struct ForceChainFrame {
     pub contacts: Vec<u32>,
 }
 
-fn cell_array(name: &str, num_comp: u32, data: vtkio::model::IOBuffer) -> Attribute {
-    Attribute::DataArray(DataArray {
-        name: name.to_string(),
-        elem: ElementType::Generic(num_comp),
-        data,
-    })
-}
-
 impl Frame for ForceChainFrame {
     fn time(&self) -> f64 {
         self.time
@@ -46,45 +35,25 @@ impl Frame for ForceChainFrame {
     /// `normal_force` (N/m), `force` (N/m) and `contacts` (UInt32).
     fn to_piece(&self, precision: Precision) -> Result<UnstructuredGridPiece> {
         let n = self.segments.len();
-        for (field, len) in [
-            ("bodies", self.bodies.len()),
-            ("normal_force", self.normal_force.len()),
-            ("force", self.force.len()),
-            ("contacts", self.contacts.len()),
-        ] {
-            if len != n {
-                return Err(Error::Format(format!(
-                    "force-chain frame: `{field}` has {len} entries, expected {n} (one per pair)"
-                )));
-            }
-        }
-        let xyz: Vec<f64> = self
-            .segments
-            .iter()
-            .flat_map(|[a, b]| [a[0], a[1], 0.0, b[0], b[1], 0.0])
-            .collect();
-        let connectivity: Vec<u64> = (0..2 * n as u64).collect();
-        let offsets: Vec<u64> = (1..=n as u64).map(|k| 2 * k).collect();
+        let k = "force-chain";
+        check_len(k, "bodies", self.bodies.len(), n)?;
+        check_len(k, "normal_force", self.normal_force.len(), n)?;
+        check_len(k, "force", self.force.len(), n)?;
+        check_len(k, "contacts", self.contacts.len(), n)?;
         let bodies: Vec<i64> = self.bodies.iter().flatten().copied().collect();
         let cell = vec![
-            cell_array("bodies", 2, bodies.into()),
-            cell_array(
+            generic("bodies", 2, bodies),
+            generic(
                 "normal_force",
                 1,
                 precision.buffer(self.normal_force.clone()),
             ),
-            cell_array("force", 1, precision.buffer(self.force.clone())),
-            cell_array("contacts", 1, self.contacts.clone().into()),
+            generic("force", 1, precision.buffer(self.force.clone())),
+            generic("contacts", 1, self.contacts.clone()),
         ];
         Ok(UnstructuredGridPiece {
-            points: precision.buffer(xyz),
-            cells: Cells {
-                cell_verts: VertexNumbers::XML {
-                    connectivity,
-                    offsets,
-                },
-                types: vec![CellType::Line; n],
-            },
+            points: points_3d(self.segments.iter().flat_map(|&[a, b]| [a, b]), precision),
+            cells: simple_cells(n, 2, CellType::Line),
             data: Attributes {
                 point: Vec::new(),
                 cell,

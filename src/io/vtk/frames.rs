@@ -115,18 +115,22 @@ pub trait Frame {
     fn to_piece(&self, precision: Precision) -> Result<UnstructuredGridPiece>;
 }
 
-fn check_len(kind: &str, field: &str, len: usize, expected: usize) -> Result<()> {
+pub(super) fn check_len(kind: &str, field: &str, len: usize, expected: usize) -> Result<()> {
     if len == expected {
         Ok(())
     } else {
         Err(Error::Format(format!(
             "{kind} frame: `{field}` has {len} entries, expected {expected} (one per {})",
-            if kind == "wall" { "wall" } else { "point" }
+            match kind {
+                "wall" => "wall",
+                "force-chain" => "pair",
+                _ => "point",
+            }
         )))
     }
 }
 
-fn points_3d(p: impl Iterator<Item = [f64; 2]>, precision: Precision) -> IOBuffer {
+pub(super) fn points_3d(p: impl Iterator<Item = [f64; 2]>, precision: Precision) -> IOBuffer {
     let mut v = Vec::new();
     for [x, y] in p {
         v.extend_from_slice(&[x, y, 0.0]);
@@ -157,12 +161,12 @@ fn scalars(name: &str, data: impl Into<IOBuffer>) -> Attribute {
     )
 }
 
-fn generic(name: &str, num_comp: u32, data: impl Into<IOBuffer>) -> Attribute {
+pub(super) fn generic(name: &str, num_comp: u32, data: impl Into<IOBuffer>) -> Attribute {
     array(name, ElementType::Generic(num_comp), data)
 }
 
 /// `n` cells of `verts_per_cell` consecutive points each.
-fn simple_cells(n: usize, verts_per_cell: usize, ty: CellType) -> Cells {
+pub(super) fn simple_cells(n: usize, verts_per_cell: usize, ty: CellType) -> Cells {
     let connectivity: Vec<u64> = (0..(n * verts_per_cell) as u64).collect();
     let offsets: Vec<u64> = (1..=n as u64).map(|i| i * verts_per_cell as u64).collect();
     Cells {
