@@ -20,7 +20,6 @@ fn default_graph() -> Vec<String> {
         .args([
             "tree",
             "--locked",
-            "--offline",
             "--edges",
             "normal,build",
             "--target",
