@@ -82,6 +82,10 @@ pub struct RunInfo {
     pub threads: usize,
     /// Wall-clock time of the run so far (s).
     pub wall_time_s: f64,
+    /// Peak resident set of the process so far (bytes): `VmHWM` of `/proc/self/status`
+    /// on Linux, `None` elsewhere or when it cannot be read (see [`peak_memory_bytes`]).
+    #[serde(default)]
+    pub peak_memory_bytes: Option<u64>,
     /// How the run stands.
     pub status: RunStatus,
 }
@@ -101,6 +105,31 @@ pub fn script_hash(bytes: &[u8]) -> String {
     format!("{:016x}", fnv1a64(bytes))
 }
 
+/// The peak resident set size (high-water mark) in bytes from the text of
+/// `/proc/<pid>/status`: its `VmHWM:` line, in kB (1024 bytes) as the kernel writes it.
+/// `None` when the line is missing or not of the form `VmHWM: <integer> kB`.
+pub fn parse_vm_hwm(status: &str) -> Option<u64> {
+    let rest = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .trim();
+    let (number, unit) = rest.split_once(char::is_whitespace)?;
+    if unit.trim() != "kB" {
+        return None;
+    }
+    number.parse::<u64>().ok()?.checked_mul(1024)
+}
+
+/// Peak resident set size of this process so far (bytes): `VmHWM` of
+/// `/proc/self/status` on Linux; `None` on other systems or when it cannot be read.
+pub fn peak_memory_bytes() -> Option<u64> {
+    if cfg!(target_os = "linux") {
+        parse_vm_hwm(&std::fs::read_to_string("/proc/self/status").ok()?)
+    } else {
+        None
+    }
+}
+
 impl RunInfo {
     /// A running record for `script` (its bytes give the hash); parameters, plan,
     /// threads are filled in by the caller.
@@ -114,6 +143,7 @@ impl RunInfo {
             scenes: Vec::new(),
             threads: 1,
             wall_time_s: 0.0,
+            peak_memory_bytes: None,
             status: RunStatus::Running,
         }
     }
@@ -165,6 +195,46 @@ mod tests {
     }
 
     #[test]
+    fn vm_hwm_is_read_from_the_status_text() {
+        let status = "Name:\tmpmcd\nVmPeak:\t 1234 kB\nVmHWM:\t  948120 kB\nVmRSS:\t 1 kB\n";
+        assert_eq!(parse_vm_hwm(status), Some(948_120 * 1024));
+        assert_eq!(parse_vm_hwm("VmHWM: 0 kB"), Some(0));
+        for garbage in [
+            "",
+            "VmRSS:\t 100 kB\n",
+            "VmHWM:\n",
+            "VmHWM:\t lots kB\n",
+            "VmHWM:\t -5 kB\n",
+            "VmHWM:\t 100 MB\n",
+            "VmHWM:\t 100\n",
+            "VmHWM:\t 99999999999999999999 kB\n",
+        ] {
+            assert_eq!(parse_vm_hwm(garbage), None, "{garbage:?}");
+        }
+    }
+
+    #[test]
+    fn run_info_without_peak_memory_still_loads() {
+        let mut info = RunInfo::new("a.rhai", b"");
+        info.peak_memory_bytes = Some(1 << 20);
+        let json = info.to_json().unwrap();
+        assert!(json.contains("\"peak_memory_bytes\": 1048576"), "{json}");
+        let old_json = json.replace("  \"peak_memory_bytes\": 1048576,\n", "");
+        assert_ne!(old_json, json);
+        let back: RunInfo = serde_json::from_str(&old_json).unwrap();
+        assert_eq!(back.peak_memory_bytes, None);
+        let ron = info.to_ron().unwrap();
+        let old_ron: String = ron
+            .lines()
+            .filter(|l| !l.contains("peak_memory_bytes"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(old_ron, ron);
+        let back: RunInfo = ron::from_str(&old_ron).unwrap();
+        assert_eq!(back.peak_memory_bytes, None);
+    }
+
+    #[test]
     fn run_info_round_trip() {
         let tmp = tempfile::tempdir().unwrap();
         let mut info = RunInfo::new("scripts/single_disc.rhai", b"let x = 1;");
@@ -178,6 +248,7 @@ mod tests {
         assert_eq!(RunInfo::read(tmp.path()).unwrap(), info);
 
         info.wall_time_s = 12.5;
+        info.peak_memory_bytes = Some(948_120 * 1024);
         info.status = RunStatus::Failed("step 3: \"contact\" did not converge".into());
         info.write(tmp.path()).unwrap();
         let text = std::fs::read_to_string(tmp.path().join(RUN_INFO_FILE)).unwrap();

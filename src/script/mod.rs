@@ -307,8 +307,8 @@ impl Shared {
         Ok(())
     }
 
-    /// Records the end of the run in run.ron: status, wall time and, per scene, the
-    /// steps made and the time spent in each stage.
+    /// Records the end of the run in run.ron: status, wall time, peak memory and, per
+    /// scene, the steps made and the time spent in each stage.
     fn finish(&mut self, status: crate::io::run_info::RunStatus) {
         let wall = self.started.elapsed().as_secs_f64();
         for st in self.scenes.iter_mut() {
@@ -321,6 +321,7 @@ impl Shared {
         };
         info.status = status;
         info.wall_time_s = wall;
+        info.peak_memory_bytes = crate::io::run_info::peak_memory_bytes();
         for st in self.scenes.iter().filter(|s| s.ran) {
             let times: Vec<(String, String)> = stage_times(&st.scene)
                 .into_iter()
