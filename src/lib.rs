@@ -15,6 +15,7 @@ pub mod grid;
 pub mod io;
 pub mod material;
 pub mod math;
+pub mod memory;
 pub mod mpm;
 pub mod output;
 pub mod pipeline;

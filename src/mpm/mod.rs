@@ -145,4 +145,51 @@ impl BodySolver {
             .filter(|&s| s != NO_SLOT)
             .map(|s| s as usize)
     }
+
+    /// Heap bytes this workspace holds, by part (`Vec` capacity × element size), for
+    /// memory reports: the points' stencils and node slots; the nodal vectors and
+    /// ghost-penalty lines; the points' trial states, tangents and ∇Δu; the pattern
+    /// (rank table, node list, CSC indices); the banded factor; the sparse values. faer's
+    /// Cholesky factor of a sparse body is not included (see [`Self::sparse_pattern`]),
+    /// nor the F-bar projection.
+    pub fn heap_bytes(&self) -> [(&'static str, usize); 6] {
+        fn v<T>(x: &Vec<T>) -> usize {
+            x.capacity() * std::mem::size_of::<T>()
+        }
+        let csc = self.symbolic_mat.as_ref().map_or(0, |m| {
+            std::mem::size_of_val(m.col_ptr()) + std::mem::size_of_val(m.row_idx())
+        });
+        let band = self.banded.as_ref().map_or(0, |b| {
+            b.size() * (b.bandwidth() + 1) * std::mem::size_of::<f64>()
+        });
+        [
+            ("stencils", v(&self.stencils) + v(&self.slots)),
+            (
+                "nodal vectors",
+                v(&self.slot_of)
+                    + v(&self.nodes)
+                    + v(&self.mass)
+                    + v(&self.v_n)
+                    + v(&self.f_n)
+                    + v(&self.f_ext)
+                    + v(&self.ghost_lines),
+            ),
+            (
+                "trial states and tangents",
+                v(&self.trial) + v(&self.tangents) + v(&self.finite_correction) + v(&self.grad_du),
+            ),
+            (
+                "matrix pattern",
+                v(&self.rank) + v(&self.pattern_nodes) + csc,
+            ),
+            ("banded factor", band),
+            ("sparse values", v(&self.values)),
+        ]
+    }
+
+    /// The sparse (CSC, both triangles) pattern of the iteration matrix of a body too
+    /// wide for the band; `None` for a banded body or before the first factorisation.
+    pub fn sparse_pattern(&self) -> Option<&SymbolicSparseColMat<usize>> {
+        self.symbolic_mat.as_ref()
+    }
 }
