@@ -154,22 +154,19 @@ fn write_csv(path: &Path, rows: &[Row]) -> mpmcd::Result<()> {
 /// y interpolated linearly at the first crossing of x = `at` (x rising through it);
 /// NaN when x never reaches `at` or starts above it.
 fn interpolate_at_first_crossing(x: &[f64], y: &[f64], at: f64) -> f64 {
-    let n = x.len().min(y.len());
-    for i in 0..n {
-        if !(x[i] >= at) {
-            continue;
-        }
-        if i == 0 {
-            return if x[0] == at { y[0] } else { f64::NAN };
-        }
-        let (x0, x1) = (x[i - 1], x[i]);
-        if !(x0 < at) {
-            return f64::NAN;
-        }
-        let t = (at - x0) / (x1 - x0);
-        return y[i - 1] + t * (y[i] - y[i - 1]);
+    // The first sample at or beyond `at` (NaN samples never are).
+    let Some(i) = x.iter().zip(y).position(|(&xi, _)| xi >= at) else {
+        return f64::NAN;
+    };
+    if i == 0 {
+        return if x[0] == at { y[0] } else { f64::NAN };
     }
-    f64::NAN
+    let (x0, x1) = (x[i - 1], x[i]);
+    if x0.is_nan() {
+        return f64::NAN;
+    }
+    let t = (at - x0) / (x1 - x0);
+    y[i - 1] + t * (y[i] - y[i - 1])
 }
 
 /// What the study reads from a history.csv.
@@ -439,13 +436,16 @@ fn log_range(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (hi > 0.0).then(|| (lo / 1.4, hi * 1.4))
 }
 
-/// One log–log panel: each series is (label, points, joined by a line).
+/// A series of a panel: label, points, and whether a line joins them.
+type PanelSeries = (String, Vec<(f64, f64)>, bool);
+
+/// One log–log panel.
 fn panel<DB: plotters::prelude::DrawingBackend>(
     area: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<(f64, f64)>, bool)],
+    series: &[PanelSeries],
 ) -> Result<(), String> {
     use plotters::prelude::*;
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
