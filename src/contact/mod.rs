@@ -18,7 +18,10 @@
 pub mod delassus;
 pub mod detect;
 pub mod law;
+pub mod mprgp;
+pub mod newton;
 pub mod nlgs;
+pub mod solve;
 
 use crate::math::Vec2;
 pub use crate::mpm::NodeWeights;
@@ -112,6 +115,50 @@ pub struct ContactSettings {
     /// `body_contact_spacing`, in cells). See `detect::body_contacts`.
     #[serde(default = "default_body_marker_spacing")]
     pub body_marker_spacing: usize,
+    /// Which method solves the contact problem (see [`ContactSolver`]).
+    #[serde(default)]
+    pub solver: ContactSolver,
+}
+
+/// The method of the contact solve (scene key `contact_solver`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ContactSolver {
+    /// Nonlinear Gauss–Seidel alone ([`nlgs`]).
+    Nlgs,
+    /// Semismooth Newton ([`newton`]), then MPRGP, then NLGS (see [`solve`]).
+    Newton,
+    /// NLGS for half the cap, then Newton, MPRGP and NLGS (see [`solve`]): the default.
+    #[default]
+    Auto,
+    /// MPRGP on the contact QP with the Tresca fixed point for friction ([`mprgp`]),
+    /// then Newton, then NLGS (see [`solve`]).
+    Mprgp,
+}
+
+impl ContactSolver {
+    /// The script name of each choice.
+    pub const NAMES: [(&'static str, ContactSolver); 4] = [
+        ("nlgs", ContactSolver::Nlgs),
+        ("newton", ContactSolver::Newton),
+        ("auto", ContactSolver::Auto),
+        ("mprgp", ContactSolver::Mprgp),
+    ];
+
+    /// The choice named `name` (see [`ContactSolver::NAMES`]).
+    pub fn parse(name: &str) -> Option<ContactSolver> {
+        Self::NAMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, p)| *p)
+    }
+
+    /// The script name of this choice.
+    pub fn name(self) -> &'static str {
+        Self::NAMES
+            .iter()
+            .find(|(_, p)| *p == self)
+            .map_or("nlgs", |(n, _)| *n)
+    }
 }
 
 fn default_body_marker_spacing() -> usize {
@@ -167,6 +214,7 @@ impl Default for ContactSettings {
             slop_cells: default_slop_cells(),
             pairing: BodyPairing::default(),
             body_marker_spacing: default_body_marker_spacing(),
+            solver: ContactSolver::default(),
         }
     }
 }
@@ -176,7 +224,16 @@ impl Default for ContactSettings {
 pub struct ContactReport {
     pub contacts: usize,
     pub active: usize,
+    /// Iterations of the solve: NLGS sweeps, Newton iterations and MPRGP products with W
+    /// together (see [`solve`]).
     pub iterations: usize,
+    /// Relative residual of the contact laws (see [`nlgs`]).
     pub residual: f64,
     pub converged: bool,
+    /// Semismooth Newton iterations among `iterations`.
+    #[serde(default)]
+    pub newton: usize,
+    /// MPRGP products with W among `iterations`.
+    #[serde(default)]
+    pub mprgp: usize,
 }

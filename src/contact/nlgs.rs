@@ -64,7 +64,7 @@ pub fn solve(
 
 /// z_b = W_b R_b: each body's contribution to the contacts' local velocities, from the
 /// warm-start impulses.
-fn body_velocities(
+pub(crate) fn body_velocities(
     contacts: &[Contact],
     ops: &[BodyDelassus],
     entries: &[Vec<Entry>],
@@ -87,7 +87,11 @@ fn body_velocities(
 
 /// The diagonal blocks W_cc of the Delassus operator (m/s per N·s/m of impulse),
 /// with W_tt = 1 for frictionless contacts.
-fn diagonal_blocks(ops: &[BodyDelassus], entries: &[Vec<Entry>], d: usize) -> Vec<[[f64; 2]; 2]> {
+pub(crate) fn diagonal_blocks(
+    ops: &[BodyDelassus],
+    entries: &[Vec<Entry>],
+    d: usize,
+) -> Vec<[[f64; 2]; 2]> {
     entries
         .iter()
         .map(|e| {
@@ -163,7 +167,7 @@ fn add_column(z: &mut [f64], op: &BodyDelassus, block: usize, d: usize, r: [f64;
 /// |r_n − max(0, r_n − (u_n + bias)/W_nn)|·W_nn, for the tangential part (with friction)
 /// |r_t − clamp(r_t − u_t/W_tt, ±μ r_n)|·W_tt. Zero exactly when Signorini and Coulomb
 /// hold (Alart–Curnier / natural map of the complementarity problem).
-fn velocity_residual(
+pub(crate) fn velocity_residual(
     contacts: &[Contact],
     entries: &[Vec<Entry>],
     z: &[Vec<f64>],

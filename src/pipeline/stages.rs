@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::body::Body;
 use crate::contact::delassus::{self, BodyDelassus, Entry};
-use crate::contact::{detect, nlgs, Contact, ContactReport, ContactSettings, WarmKey};
+use crate::contact::{detect, solve, Contact, ContactReport, ContactSettings, WarmKey};
 use crate::error::Result;
 use crate::material::Material;
 use crate::math::Vec2;
@@ -176,15 +176,16 @@ pub fn delassus_operator(
     (ops, entries)
 }
 
-/// The contact impulses: Signorini (and Coulomb) laws solved by NLGS on the Delassus
-/// operator, warm-started with the contacts' impulses.
+/// The contact impulses: Signorini (and Coulomb) laws solved on the Delassus operator by
+/// the method of `settings.solver` (NLGS, semismooth Newton, MPRGP, or NLGS with the
+/// other two after it; see [`solve`]), warm-started with the contacts' impulses.
 pub fn contact_solve(
     contacts: &mut [Contact],
     ops: &[BodyDelassus],
     entries: &[Vec<Entry>],
     settings: &ContactSettings,
 ) -> ContactReport {
-    nlgs::solve(contacts, ops, entries, settings)
+    solve::solve(contacts, ops, entries, settings)
 }
 
 /// The velocity with the contact impulses, v = v_free + M̂⁻¹ H r (m/s).

@@ -8,6 +8,7 @@ mod common;
 mod anti_locking;
 mod boundary_accuracy;
 mod contact;
+mod contact_solver;
 mod engine_core;
 mod plasticity;
 mod stability;

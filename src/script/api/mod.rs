@@ -85,6 +85,7 @@ const SCENE_KEYS: &[&str] = &[
     "contact_max_iterations",
     "contact_relaxation",
     "contact_slop",
+    "contact_solver",
     "body_contact",
     "body_contact_spacing",
     "points_per_cell",

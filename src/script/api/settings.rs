@@ -3,6 +3,7 @@
 use rhai::{Dynamic, Map};
 
 use super::*;
+use crate::contact::ContactSolver;
 use crate::script::maps::*;
 
 pub(super) fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
@@ -142,6 +143,23 @@ pub(super) fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f6
                 return err(format!(
                     "`body_contact` must be {}, got {v}",
                     allowed.join(" or ")
+                ));
+            }
+        };
+    }
+    if let Some(v) = map.get("contact_solver") {
+        let name = v.clone().into_string().ok();
+        s.contact.solver = match name.as_deref().and_then(ContactSolver::parse) {
+            Some(p) => p,
+            None => {
+                let allowed: Vec<String> = ContactSolver::NAMES
+                    .iter()
+                    .map(|(n, _)| format!("\"{n}\""))
+                    .collect();
+                return err(format!(
+                    "`contact_solver` must be {} (nonlinear Gauss–Seidel, semismooth Newton, \
+                     or Gauss–Seidel then Newton), got {v}",
+                    allowed.join(", ")
                 ));
             }
         };

@@ -1,0 +1,534 @@
+//! Semismooth Newton method on the natural map of the contact laws (Alart & Curnier 1991;
+//! the primal–dual active-set view of Hintermüller, Ito & Kunisch 2002; Acary & Brogliato,
+//! *Numerical Methods for Nonsmooth Dynamical Systems*, 2008, ch. 12–13). How it is
+//! combined with NLGS and MPRGP is in [`super::solve`].
+//!
+//! The unknowns are the impulses r (N·s/m) of all contacts, stacked in contact space:
+//! index k = d·c + a for component a (0: normal, 1: tangent, only with friction, d = 2) of
+//! contact c. With u = W r + u_free the contacts' local velocities (m/s), the laws hold
+//! exactly when F(r) = 0, component by component:
+//!
+//! - F_n = r_n − max(0, r_n − (u_n + bias)/W_nn) (Signorini),
+//! - F_t = r_t − clamp(r_t − u_t/W_tt, ±μ max(r_n, 0)) (Coulomb),
+//!
+//! the residual that [`nlgs`] uses as its stopping rule: the iteration stops when
+//! max_k W_kk |F_k| (a velocity) is at most `tolerance` times the largest |u_free| or
+//! |bias| of the contacts, the same test and scale as NLGS.
+//!
+//! F is piecewise linear. On each piece its (generalised) Jacobian has one row per
+//! component: an open normal (r_n − (u_n + bias)/W_nn ≤ 0) the identity row, an active
+//! normal the row of W divided by W_nn, a sticking tangent (|r_t − u_t/W_tt| < μ r_n) the
+//! row of W divided by W_tt, a sliding one e_t ∓ μ e_n (the sign of the slip), and a
+//! tangent whose normal impulse is r_n ≤ 0 the identity row. The Newton step J Δr = −F
+//! is solved by sparse LU (faer) on the pattern of W, which does not change during a
+//! solve, so the symbolic analysis is done once per solve.
+//!
+//! Regularisation: boundary markers a cell apart make W nearly singular (see [`nlgs`]), so
+//! the active rows get ε = [`REGULARISATION`] added on the diagonal of the *Jacobian*
+//! only (a compliance ε·W_kk in velocity per unit impulse). F itself is not changed, so
+//! a converged iterate satisfies the exact laws; the perturbed Jacobian bounds the step
+//! along the near-null directions of W (the split of the impulse among redundant
+//! contacts, which moves no velocity) and costs at most a linear rate in them.
+//!
+//! Globalisation: backtracking (Armijo) line search on the merit ½ Σ_k (W_kk F_k)², the
+//! step halved until the merit falls by the factor 1 − 2σα (σ = 10⁻⁴). When Newton stops
+//! without converging (the iteration cap [`MAX_ITERATIONS`], a singular factor, no
+//! descent, a non-finite value), it returns its best iterate (smallest residual), from
+//! which the fall-backs of [`super::solve`] continue.
+//!
+//! The same method is used by Siconos (`fc2d_nsgs` / semismooth Newton solvers) and
+//! LMGC90; the data are the per-body dense blocks of W (`BodyDelassus::w`), summed into
+//! one sparse matrix of contact space.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
+use faer::MatMut;
+
+use super::delassus::{BodyDelassus, Entry};
+use super::{nlgs, Contact};
+
+/// Newton iterations of one solve before the fall-backs take over.
+pub const MAX_ITERATIONS: usize = 200;
+
+/// ε of the Jacobian regularisation on active rows (-): the diagonal of an active row,
+/// W_kk/W_kk = 1, becomes 1 + ε. See docs/decisions.md, "Semismooth Newton".
+pub const REGULARISATION: f64 = 1e-8;
+
+/// Armijo constant σ of the line search (-).
+const ARMIJO: f64 = 1e-4;
+
+/// Merits of the last iterates that the nonmonotone line search compares with
+/// (Grippo, Lampariello & Lucidi 1986).
+const NONMONOTONE: usize = 3;
+
+/// Smallest step length of the line search before it reports no descent (-).
+const MIN_STEP: f64 = 1.0 / 1048576.0;
+
+/// The Newton iteration's settings.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Newton iterations before it stops (the solve then falls back, see [`super::solve`]).
+    pub max_iterations: usize,
+    /// ε of the Jacobian regularisation (-).
+    pub regularisation: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_iterations: MAX_ITERATIONS,
+            regularisation: REGULARISATION,
+        }
+    }
+}
+
+/// Contacts carrying a compressive impulse.
+pub(super) fn active(contacts: &[Contact]) -> usize {
+    contacts.iter().filter(|c| c.impulse[0] > 0.0).count()
+}
+
+/// NLGS's velocity scale: the largest |u_free| or |bias| of the contacts (m/s).
+pub(super) fn velocity_scale(contacts: &[Contact]) -> f64 {
+    contacts
+        .iter()
+        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// NLGS's residual (m/s) of the contacts' impulses, computed as NLGS computes it.
+pub(super) fn nlgs_residual(
+    contacts: &[Contact],
+    ops: &[BodyDelassus],
+    entries: &[Vec<Entry>],
+) -> f64 {
+    let d = ops.iter().map(|o| o.dims).max().unwrap_or(1);
+    let z = nlgs::body_velocities(contacts, ops, entries, d);
+    let wcc = nlgs::diagonal_blocks(ops, entries, d);
+    nlgs::velocity_residual(contacts, entries, &z, &wcc, d)
+}
+
+/// Kind of a row of the generalised Jacobian.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Row {
+    /// F_k = r_k: open normal, or tangent without normal impulse or friction.
+    Identity,
+    /// F_k = (u_k + bias)/W_kk: active normal or sticking tangent.
+    Delassus,
+    /// F_t = r_t − c r_n with c = ±μ: sliding tangent.
+    Slide(f64),
+}
+
+/// Why Newton stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    Converged,
+    IterationCap,
+    SingularFactor,
+    NoDescent,
+    NonFinite,
+}
+
+/// What the Newton iterations did.
+#[derive(Clone, Copy, Debug)]
+pub struct Outcome {
+    pub iterations: usize,
+    pub converged: bool,
+    pub stop: Stop,
+    /// Relative residual of the returned iterate (-).
+    pub residual: f64,
+}
+
+/// The contact problem of a step in contact space.
+pub struct Problem {
+    /// Components per contact: 1 (frictionless) or 2.
+    pub(super) dims: usize,
+    /// W (m/s per N·s/m), m × m, m = dims × contacts, the pattern of the body blocks
+    /// (explicit zeros kept), duplicates summed.
+    pub(super) w: SparseColMat<usize, f64>,
+    /// W_kk.
+    pub(super) diag: Vec<f64>,
+    /// u_free, stacked (m/s).
+    pub(super) q: Vec<f64>,
+    /// Signorini bias of each contact (m/s).
+    pub(super) bias: Vec<f64>,
+    /// Coulomb coefficient of each contact (-).
+    pub(super) mu: Vec<f64>,
+    /// Velocity scale of the stopping rule (m/s).
+    pub(super) scale: f64,
+}
+
+/// The reduced Newton system of the last iteration: its rows, pattern and symbolic LU
+/// (reused while the set of Delassus rows does not change).
+#[derive(Default)]
+struct Workspace {
+    act: Vec<usize>,
+    pos: Vec<usize>,
+    pattern: Option<SymbolicSparseColMat<usize>>,
+    symbolic: Option<SymbolicLu<usize>>,
+    values: Vec<f64>,
+}
+
+/// F, u and the residual measures at one iterate.
+struct Eval {
+    u: Vec<f64>,
+    f: Vec<f64>,
+    /// max_k W_kk |F_k| / scale (-).
+    residual: f64,
+    /// ½ Σ_k (W_kk F_k)² (m²/s²).
+    merit: f64,
+}
+
+impl Problem {
+    /// Sums the bodies' dense blocks into one sparse W. `None` when the operators are not
+    /// all of one dimension or a diagonal entry is not positive and finite (NLGS then
+    /// solves alone).
+    pub fn assemble(
+        contacts: &[Contact],
+        ops: &[BodyDelassus],
+        entries: &[Vec<Entry>],
+        scale: f64,
+    ) -> Option<Problem> {
+        let nc = contacts.len();
+        let d = ops.iter().map(|o| o.dims).max().unwrap_or(1);
+        if !(1..=2).contains(&d) || entries.len() != nc {
+            return None;
+        }
+        let m = d * nc;
+        let nnz: usize = ops.iter().map(|o| o.ncols() * o.ncols()).sum();
+        let mut triplets = Vec::with_capacity(nnz);
+        for op in ops {
+            let n = op.ncols();
+            if n == 0 {
+                continue;
+            }
+            if op.dims != d || op.w.len() != n * n {
+                return None;
+            }
+            for (kj, &(cj, _)) in op.blocks.iter().enumerate() {
+                for b in 0..d {
+                    let col = &op.w[(kj * d + b) * n..(kj * d + b + 1) * n];
+                    for (ki, &(ci, _)) in op.blocks.iter().enumerate() {
+                        for a in 0..d {
+                            triplets.push(Triplet::new(ci * d + a, cj * d + b, col[ki * d + a]));
+                        }
+                    }
+                }
+            }
+        }
+        let w = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &triplets).ok()?;
+        let mut diag = vec![0.0; m];
+        {
+            let (sym, val) = w.parts();
+            let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+            for j in 0..m {
+                for k in cp[j]..cp[j + 1] {
+                    if ri[k] == j {
+                        diag[j] = val[k];
+                    }
+                }
+            }
+        }
+        if diag.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return None;
+        }
+        let q = contacts
+            .iter()
+            .flat_map(|c| c.u_free[..d].iter().copied())
+            .collect();
+        Some(Problem {
+            dims: d,
+            w,
+            diag,
+            q,
+            bias: contacts.iter().map(|c| c.bias).collect(),
+            mu: contacts.iter().map(|c| c.friction).collect(),
+            scale,
+        })
+    }
+
+    /// The contacts' impulses, stacked.
+    pub fn impulses(&self, contacts: &[Contact]) -> Vec<f64> {
+        contacts
+            .iter()
+            .flat_map(|c| c.impulse[..self.dims].iter().copied())
+            .collect()
+    }
+
+    /// Writes `r` into the contacts, projected onto the admissible impulses
+    /// (r_n ≥ 0, |r_t| ≤ μ r_n).
+    pub fn store(&self, r: &[f64], contacts: &mut [Contact]) {
+        let d = self.dims;
+        for (c, ri) in contacts.iter_mut().zip(r.chunks(d)) {
+            let rn = ri[0].max(0.0);
+            let rt = if d == 2 {
+                let lim = c.friction.max(0.0) * rn;
+                ri[1].clamp(-lim, lim)
+            } else {
+                0.0
+            };
+            c.impulse = [rn, rt];
+        }
+    }
+
+    fn eval(&self, r: &[f64], e: &mut Eval) {
+        let d = self.dims;
+        e.u.copy_from_slice(&self.q);
+        let (sym, val) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        for (j, &rj) in r.iter().enumerate() {
+            if rj != 0.0 {
+                for k in cp[j]..cp[j + 1] {
+                    e.u[ri[k]] += val[k] * rj;
+                }
+            }
+        }
+        let (mut worst, mut merit) = (0.0f64, 0.0);
+        for c in 0..self.bias.len() {
+            let n = c * d;
+            let wn = self.diag[n];
+            let rn = r[n];
+            e.f[n] = rn - (rn - (e.u[n] + self.bias[c]) / wn).max(0.0);
+            if d == 2 {
+                let (t, wt) = (n + 1, self.diag[n + 1]);
+                let lim = self.mu[c] * rn.max(0.0);
+                e.f[t] = r[t] - (r[t] - e.u[t] / wt).clamp(-lim, lim);
+            }
+            for k in n..n + d {
+                let v = e.f[k] * self.diag[k];
+                worst = worst.max(v.abs());
+                merit += 0.5 * v * v;
+            }
+        }
+        e.residual = worst / self.scale;
+        e.merit = merit;
+    }
+
+    /// The kind of each Jacobian row at the iterate (`e` evaluated at `r`).
+    fn rows(&self, r: &[f64], e: &Eval, rows: &mut [Row]) {
+        let d = self.dims;
+        for c in 0..self.bias.len() {
+            let n = c * d;
+            rows[n] = if r[n] - (e.u[n] + self.bias[c]) / self.diag[n] > 0.0 {
+                Row::Delassus
+            } else {
+                Row::Identity
+            };
+            if d == 2 {
+                let t = n + 1;
+                let lim = self.mu[c] * r[n];
+                rows[t] = if self.mu[c] <= 0.0 || r[n] <= 0.0 {
+                    Row::Identity
+                } else {
+                    let s = r[t] - e.u[t] / self.diag[t];
+                    if s.abs() < lim {
+                        Row::Delassus
+                    } else {
+                        // F_t = r_t − sign(s) μ r_n.
+                        Row::Slide(s.signum() * self.mu[c])
+                    }
+                };
+            }
+        }
+    }
+
+    /// The Newton step Δr of J Δr = −F at the iterate (`e` evaluated there, `rows` its
+    /// Jacobian rows). The identity and sliding rows are solved for directly (Δr_k = −F_k;
+    /// Δr_t = −F_t + c Δr_n), which leaves the system of the Delassus rows A:
+    /// (W_AA + W_AS C)/W_kk + ε I, with S the sliding tangents and C their ±μ, on the
+    /// pattern of W restricted to A. Returns `false` when the factorisation fails.
+    fn step(&self, e: &Eval, rows: &[Row], eps: f64, ws: &mut Workspace, dx: &mut [f64]) -> bool {
+        let m = rows.len();
+        let (sym, val) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        // Known parts: a_k for the rows outside A (zero on A).
+        let act: Vec<usize> = (0..m).filter(|&k| rows[k] == Row::Delassus).collect();
+        for k in 0..m {
+            dx[k] = match rows[k] {
+                Row::Delassus => 0.0,
+                Row::Identity => -e.f[k],
+                Row::Slide(c) => {
+                    let n = k - 1;
+                    -e.f[k]
+                        + if rows[n] == Row::Delassus {
+                            0.0
+                        } else {
+                            c * dx[n]
+                        }
+                }
+            };
+        }
+        if act.is_empty() {
+            return true;
+        }
+        // rhs_i = −F_i − (W a)_i / W_ii on A.
+        let mut wa = vec![0.0; m];
+        for (j, &aj) in dx.iter().enumerate() {
+            if aj != 0.0 {
+                for k in cp[j]..cp[j + 1] {
+                    wa[ri[k]] += val[k] * aj;
+                }
+            }
+        }
+        if ws.act != act {
+            ws.pos.clear();
+            ws.pos.resize(m, usize::MAX);
+            for (p, &k) in act.iter().enumerate() {
+                ws.pos[k] = p;
+            }
+            let mut col_ptr = Vec::with_capacity(act.len() + 1);
+            let mut row_idx = Vec::new();
+            col_ptr.push(0);
+            for &j in &act {
+                for k in cp[j]..cp[j + 1] {
+                    if ws.pos[ri[k]] != usize::MAX {
+                        row_idx.push(ws.pos[ri[k]]);
+                    }
+                }
+                col_ptr.push(row_idx.len());
+            }
+            let na = act.len();
+            let pattern = SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx);
+            let Ok(lu) = SymbolicLu::try_new(pattern.as_ref()) else {
+                return false;
+            };
+            ws.pattern = Some(pattern);
+            ws.symbolic = Some(lu);
+            ws.act = act;
+        }
+        let (Some(pattern), Some(symbolic)) = (&ws.pattern, &ws.symbolic) else {
+            return false;
+        };
+        ws.values.clear();
+        for &j in &ws.act {
+            // A sliding tangent of this normal adds c W_it / W_ii: columns j and j + 1
+            // of W have the same rows (the contact's bodies).
+            let slide = match rows.get(j + 1) {
+                Some(Row::Slide(c)) if self.dims == 2 && j % 2 == 0 => *c,
+                _ => 0.0,
+            };
+            let kt = if slide != 0.0 { cp[j + 1] } else { 0 };
+            if slide != 0.0 && cp[j + 2] - cp[j + 1] != cp[j + 1] - cp[j] {
+                return false;
+            }
+            for k in cp[j]..cp[j + 1] {
+                let i = ri[k];
+                if ws.pos[i] == usize::MAX {
+                    continue;
+                }
+                let mut v = val[k];
+                if slide != 0.0 {
+                    v += slide * val[kt + (k - cp[j])];
+                }
+                v /= self.diag[i];
+                if i == j {
+                    v += eps;
+                }
+                ws.values.push(v);
+            }
+        }
+        let jac = SparseColMatRef::new(pattern.as_ref(), &ws.values);
+        let Ok(lu) = Lu::try_new_with_symbolic(symbolic.clone(), jac) else {
+            return false;
+        };
+        let mut x: Vec<f64> = ws
+            .act
+            .iter()
+            .map(|&i| -e.f[i] - wa[i] / self.diag[i])
+            .collect();
+        let na = x.len();
+        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
+        for (&k, xk) in ws.act.iter().zip(&x) {
+            dx[k] = *xk;
+        }
+        for k in 0..m {
+            if let Row::Slide(c) = rows[k] {
+                if rows[k - 1] == Row::Delassus {
+                    dx[k] += c * dx[k - 1];
+                }
+            }
+        }
+        true
+    }
+
+    /// Newton iterations from `r`; on return `r` is the converged iterate, or the best
+    /// (smallest residual) when Newton stopped without converging.
+    pub fn iterate(&self, r: &mut Vec<f64>, tolerance: f64, opts: &Options) -> Outcome {
+        let m = r.len();
+        let new_eval = || Eval {
+            u: vec![0.0; m],
+            f: vec![0.0; m],
+            residual: 0.0,
+            merit: 0.0,
+        };
+        let mut cur = new_eval();
+        let mut trial = new_eval();
+        self.eval(r, &mut cur);
+        let mut best = (r.clone(), cur.residual);
+        let mut iterations = 0;
+        let stop = 'newton: {
+            if !cur.merit.is_finite() {
+                break 'newton Stop::NonFinite;
+            }
+            if cur.residual <= tolerance {
+                break 'newton Stop::Converged;
+            }
+            let mut rows = vec![Row::Identity; m];
+            let mut ws = Workspace::default();
+            let mut trial_r = vec![0.0; m];
+            let mut dx = vec![0.0; m];
+            let mut merits: Vec<f64> = Vec::with_capacity(opts.max_iterations);
+            for it in 1..=opts.max_iterations {
+                iterations = it;
+                self.rows(r, &cur, &mut rows);
+                if !self.step(&cur, &rows, opts.regularisation, &mut ws, &mut dx)
+                    || dx.iter().any(|x| !x.is_finite())
+                {
+                    break 'newton Stop::SingularFactor;
+                }
+                // Nonmonotone Armijo test against the largest merit of the last
+                // NONMONOTONE iterates.
+                merits.push(cur.merit);
+                let reference = merits
+                    .iter()
+                    .rev()
+                    .take(NONMONOTONE)
+                    .fold(0.0, |a: f64, &b| a.max(b));
+                let mut alpha = 1.0;
+                loop {
+                    for ((t, x), d) in trial_r.iter_mut().zip(r.iter()).zip(&dx) {
+                        *t = x + alpha * d;
+                    }
+                    self.eval(&trial_r, &mut trial);
+                    if trial.merit <= reference - 2.0 * ARMIJO * alpha * cur.merit {
+                        break;
+                    }
+                    alpha *= 0.5;
+                    if alpha < MIN_STEP {
+                        break 'newton Stop::NoDescent;
+                    }
+                }
+                std::mem::swap(r, &mut trial_r);
+                std::mem::swap(&mut cur, &mut trial);
+                if cur.residual < best.1 {
+                    best.0.copy_from_slice(r);
+                    best.1 = cur.residual;
+                }
+                if cur.residual <= tolerance {
+                    break 'newton Stop::Converged;
+                }
+            }
+            Stop::IterationCap
+        };
+        let converged = stop == Stop::Converged;
+        if !converged {
+            *r = best.0;
+        }
+        Outcome {
+            iterations,
+            converged,
+            stop,
+            residual: if converged { cur.residual } else { best.1 },
+        }
+    }
+}

@@ -1,0 +1,578 @@
+//! The contact solvers against each other: semismooth Newton, MPRGP and the `"auto"`
+//! chain (`contact_solver`, see `contact::solve`) and NLGS on random SPD problems and on
+//! the Delassus operators of real scenes, and long steps that NLGS cannot solve within
+//! its cap. The laws are checked here with their own
+//! computation of u = W r + u_free from the bodies' blocks; every bound is derived next to
+//! its assert from the tolerance and the data of the problem.
+
+use std::collections::HashMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use mpmcd::compaction_box::CompactionBox;
+use mpmcd::contact::delassus::{BodyDelassus, Entry};
+use mpmcd::contact::{
+    newton, nlgs, solve, Contact, ContactReport, ContactSettings, ContactSolver, NodeWeights,
+    Partner,
+};
+use mpmcd::generate::{mean_diameter, PackingSpec};
+use mpmcd::material::{LinearElastic, Material};
+use mpmcd::math::Vec2;
+use mpmcd::mpm::BodySolver;
+use mpmcd::pipeline::stages::{self, DetectionInput};
+use mpmcd::{Scene, SolverSettings};
+
+/// One contact problem: the contacts (u_free, bias, μ and the warm start), the bodies'
+/// blocks of W, where each contact enters them, and (for a scene) each body's mass on
+/// its grid (kg/m) and each contact's normal and tangent.
+struct Problem {
+    contacts: Vec<Contact>,
+    ops: Vec<BodyDelassus>,
+    entries: Vec<Vec<Entry>>,
+    dims: usize,
+    masses: Option<Vec<f64>>,
+}
+
+impl Problem {
+    /// u = u_free + Σ_b W_b R_b at every contact, for the impulses of `contacts`.
+    fn velocities(&self, contacts: &[Contact]) -> Vec<[f64; 2]> {
+        let d = self.dims;
+        let z: Vec<Vec<f64>> = self
+            .ops
+            .iter()
+            .map(|op| {
+                let n = op.ncols();
+                let mut z = vec![0.0; n];
+                for (k, &(ci, _)) in op.blocks.iter().enumerate() {
+                    for a in 0..d {
+                        let col = &op.w[(k * d + a) * n..(k * d + a + 1) * n];
+                        for (zi, w) in z.iter_mut().zip(col) {
+                            *zi += w * contacts[ci].impulse[a];
+                        }
+                    }
+                }
+                z
+            })
+            .collect();
+        contacts
+            .iter()
+            .zip(&self.entries)
+            .map(|(c, e)| {
+                let mut u = c.u_free;
+                for en in e {
+                    for (a, ua) in u.iter_mut().enumerate().take(d) {
+                        *ua += z[en.body][en.block * d + a];
+                    }
+                }
+                u
+            })
+            .collect()
+    }
+
+    /// W_kk of each contact's components.
+    fn diagonal(&self) -> Vec<[f64; 2]> {
+        let d = self.dims;
+        self.entries
+            .iter()
+            .map(|e| {
+                let mut w = [0.0; 2];
+                for en in e {
+                    let op = &self.ops[en.body];
+                    let n = op.ncols();
+                    for (a, wa) in w.iter_mut().enumerate().take(d) {
+                        let k = en.block * d + a;
+                        *wa += op.w[k * n + k];
+                    }
+                }
+                w
+            })
+            .collect()
+    }
+
+    /// The velocity scale of the stopping rule: the largest |u_free| or |bias| (m/s).
+    fn scale(&self) -> f64 {
+        self.contacts
+            .iter()
+            .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+            .fold(0.0, f64::max)
+    }
+
+    /// Gershgorin bound on the largest eigenvalue of W in contact space: the largest sum
+    /// over a row of the |entries| of every body block it meets.
+    fn lambda_max(&self) -> f64 {
+        let d = self.dims;
+        let mut rows = vec![0.0; d * self.contacts.len()];
+        for op in &self.ops {
+            let n = op.ncols();
+            for (k, &(ci, _)) in op.blocks.iter().enumerate() {
+                for a in 0..d {
+                    let s: f64 = (0..n).map(|j| op.w[j * n + k * d + a].abs()).sum();
+                    rows[ci * d + a] += s;
+                }
+            }
+        }
+        rows.into_iter().fold(0.0, f64::max)
+    }
+
+    /// Largest natural-map residual of the laws at the impulses of `contacts`, in
+    /// velocity (W_kk |F_k|), relative to the scale; asserts that the impulses are
+    /// admissible (r_n ≥ 0, |r_t| ≤ μ r_n).
+    fn residual(&self, contacts: &[Contact], what: &str) -> f64 {
+        let u = self.velocities(contacts);
+        let w = self.diagonal();
+        let mut worst: f64 = 0.0;
+        for (i, c) in contacts.iter().enumerate() {
+            let r = c.impulse;
+            assert!(r[0] >= 0.0, "{what}: contact {i} pulls: r_n = {}", r[0]);
+            let lim = c.friction * r[0];
+            assert!(
+                r[1].abs() <= lim * (1.0 + 1e-12),
+                "{what}: contact {i} outside the cone: {r:?}, μ = {}",
+                c.friction
+            );
+            let fn_ = r[0] - (r[0] - (u[i][0] + c.bias) / w[i][0]).max(0.0);
+            worst = worst.max(fn_.abs() * w[i][0]);
+            if self.dims == 2 {
+                let ft = r[1] - (r[1] - u[i][1] / w[i][1]).clamp(-lim, lim);
+                worst = worst.max(ft.abs() * w[i][1]);
+            }
+        }
+        worst / self.scale()
+    }
+
+    /// Each body's total contact impulse Σ ±(r_n n + r_t t) (N·s/m).
+    fn body_totals(&self, contacts: &[Contact]) -> Vec<Vec2> {
+        let mut f = vec![Vec2::zeros(); self.ops.len()];
+        for (c, e) in contacts.iter().zip(&self.entries) {
+            let r = c.impulse[0] * c.normal + c.impulse[1] * c.tangent();
+            for en in e {
+                f[en.body] += en.sign * r;
+            }
+        }
+        f
+    }
+}
+
+/// Asserts that `a` and `b` (the impulses of two solves of `p`) both satisfy the laws to
+/// `tol` and have the same velocities and body totals within what that allows.
+///
+/// Bound. Let δ be the larger residual of the two in velocity (≤ tol × scale), v = u +
+/// bias, Δr = r_a − r_b and Q = Δrᵀ W Δr = Δr·Δu ≥ 0. A component whose residual is at
+/// most δ satisfies, with r admissible: v_n ≥ −δ; r_n v_n ≤ δ max(r_n, v_n⁺/W_nn); and
+/// r_t u_t ≤ −μ r_n |u_t| + δ max(2μ r_n, |u_t|/W_tt) (stick: |u_t| ≤ δ; slide: r_t
+/// within δ/W_tt of ±μ r_n, u_t opposite or below δ). The cross terms are −r_n' v_n ≤
+/// δ r_n' and −r_t' u_t ≤ μ r_n' |u_t|. Summed over the contacts:
+///   Q ≤ δ S + μ Σ |Δr_n| |Δu_t| ≤ δ S + μ |Δr_n|₂ λ^{1/2} Q^{1/2},
+/// S the sum of the max(…) terms and of r_n of both, λ ≥ λ_max(W) (Gershgorin). So
+/// Q^{1/2} ≤ x = (b + (b² + 4δS)^{1/2})/2 with b = μ λ^{1/2} |Δr_n|₂, and
+/// |Δu|₂ ≤ λ^{1/2} Q^{1/2}. For a body of mass m_b on its grid, a translation t of its
+/// nodes has tᵀM̂t = m_b (the stiffness and the ghost penalty do not resist it), so by
+/// Cauchy–Schwarz (e·ΔF_b)² ≤ m_b Δr_bᵀ W_b Δr_b for each direction e, and
+/// |ΔF_b| ≤ (2 m_b)^{1/2} x. Without friction b = 0 and the velocities agree to
+/// O((δ S λ)^{1/2}), whatever the split of the impulses among redundant contacts.
+fn assert_same_solution(p: &Problem, a: &[Contact], b: &[Contact], tol: f64, what: &str) {
+    let (res_a, res_b) = (p.residual(a, what), p.residual(b, what));
+    // The solvers compute u with other sums; allow rounding in the last digits.
+    let slack = 1.0 + 1e-9;
+    assert!(
+        res_a <= tol * slack,
+        "{what}: first solve violates the laws: {res_a:.3e}"
+    );
+    assert!(
+        res_b <= tol * slack,
+        "{what}: second solve violates the laws: {res_b:.3e}"
+    );
+    let scale = p.scale();
+    let delta = res_a.max(res_b) * scale;
+    let (ua, ub) = (p.velocities(a), p.velocities(b));
+    let w = p.diagonal();
+    let mut s = 0.0;
+    let mut drn2 = 0.0;
+    let mut mu_max: f64 = 0.0;
+    for i in 0..a.len() {
+        let c = &p.contacts[i];
+        mu_max = mu_max.max(c.friction);
+        for (r, u) in [(a[i].impulse, ua[i]), (b[i].impulse, ub[i])] {
+            let vn = u[0] + c.bias;
+            s += r[0].max(vn.max(0.0) / w[i][0]) + r[0];
+            if p.dims == 2 {
+                s += (2.0 * c.friction * r[0]).max(u[1].abs() / w[i][1]);
+            }
+        }
+        drn2 += (a[i].impulse[0] - b[i].impulse[0]).powi(2);
+    }
+    let lambda = p.lambda_max();
+    let bq = mu_max * lambda.sqrt() * drn2.sqrt();
+    let x = 0.5 * (bq + (bq * bq + 4.0 * delta * s).sqrt());
+    let du: f64 = ua
+        .iter()
+        .zip(&ub)
+        .map(|(x, y)| (x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let bound_u = lambda.sqrt() * x + 1e-12 * scale;
+    assert!(
+        du <= bound_u,
+        "{what}: velocities differ by {du:.3e} m/s (bound {bound_u:.3e}; residuals {res_a:.2e}, {res_b:.2e})"
+    );
+    if let Some(m) = &p.masses {
+        let (fa, fb) = (p.body_totals(a), p.body_totals(b));
+        for (k, mk) in m.iter().enumerate() {
+            let df = (fa[k] - fb[k]).norm();
+            let bound = (2.0 * mk).sqrt() * x + 1e-12 * (fa[k].norm() + fb[k].norm());
+            assert!(
+                df <= bound,
+                "{what}: body {k}'s total impulse differs by {df:.3e} N·s/m (bound {bound:.3e})"
+            );
+        }
+    }
+}
+
+fn blank_weights() -> NodeWeights {
+    NodeWeights {
+        len: 0,
+        slots: [0; 16],
+        weights: [0.0; 16],
+    }
+}
+
+/// A random problem: 1 to 3 bodies with SPD blocks W_b = G Gᵀ/n + 0.1 I (G uniform in
+/// [−1, 1]), 1 to 12 contacts on one body and a wall or two bodies, u_free in [−1, 1]
+/// m/s, bias in [−0.3, 0.3] m/s, and half the time a warm start inside the cone.
+fn random_problem(rng: &mut ChaCha8Rng, dims: usize, mu: f64) -> Problem {
+    let nb = rng.random_range(1..=3usize);
+    let nc = rng.random_range(1..=12usize);
+    let mut blocks: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nb];
+    let mut entries = Vec::with_capacity(nc);
+    let mut contacts = Vec::with_capacity(nc);
+    let warm = rng.random_bool(0.5);
+    for ci in 0..nc {
+        let b = rng.random_range(0..nb);
+        let mut e = vec![Entry {
+            body: b,
+            block: blocks[b].len(),
+            sign: 1.0,
+        }];
+        blocks[b].push((ci, 1.0));
+        let partner = if nb > 1 && rng.random_bool(0.5) {
+            let a = (b + rng.random_range(1..nb)) % nb;
+            e.push(Entry {
+                body: a,
+                block: blocks[a].len(),
+                sign: -1.0,
+            });
+            blocks[a].push((ci, -1.0));
+            Partner::Body { body: a }
+        } else {
+            Partner::Wall { wall: 0 }
+        };
+        entries.push(e);
+        let mut u_free = [rng.random_range(-1.0..1.0), 0.0];
+        if dims == 2 {
+            u_free[1] = rng.random_range(-1.0..1.0);
+        }
+        let impulse = if warm {
+            let rn: f64 = rng.random_range(0.0..0.5);
+            let rt = if dims == 2 {
+                mu * rn * rng.random_range(-1.0..1.0)
+            } else {
+                0.0
+            };
+            [rn, rt]
+        } else {
+            [0.0, 0.0]
+        };
+        contacts.push(Contact {
+            a: partner,
+            b,
+            marker: ci,
+            point: Vec2::zeros(),
+            weights_b: blank_weights(),
+            weights_a: blank_weights(),
+            normal: Vec2::new(0.0, 1.0),
+            gap: 0.0,
+            friction: mu,
+            bias: rng.random_range(-0.3..0.3),
+            wall_velocity: Vec2::zeros(),
+            impulse,
+            u_free,
+        });
+    }
+    let ops = blocks
+        .into_iter()
+        .map(|blocks| {
+            let n = blocks.len() * dims;
+            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut w = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let s: f64 = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum();
+                    w[j * n + i] = s / n as f64 + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            BodyDelassus {
+                blocks,
+                dims,
+                w,
+                ..Default::default()
+            }
+        })
+        .collect();
+    Problem {
+        contacts,
+        ops,
+        entries,
+        dims,
+        masses: None,
+    }
+}
+
+/// Solves `p` from its warm start with `solve`.
+fn solved(
+    p: &Problem,
+    solve: impl Fn(&mut [Contact], &[BodyDelassus], &[Vec<Entry>]) -> ContactReport,
+) -> (Vec<Contact>, ContactReport) {
+    let mut c = p.contacts.clone();
+    let rep = solve(&mut c, &p.ops, &p.entries);
+    (c, rep)
+}
+
+/// `contact::solve` with `settings.solver = solver`.
+fn by(
+    solver: ContactSolver,
+    settings: &ContactSettings,
+) -> impl Fn(&mut [Contact], &[BodyDelassus], &[Vec<Entry>]) -> ContactReport + '_ {
+    move |c, o, e| {
+        solve::solve(
+            c,
+            o,
+            e,
+            &ContactSettings {
+                solver,
+                ..*settings
+            },
+        )
+    }
+}
+
+/// The methods that are compared with NLGS.
+const METHODS: [ContactSolver; 3] = [
+    ContactSolver::Newton,
+    ContactSolver::Mprgp,
+    ContactSolver::Auto,
+];
+
+#[test]
+fn the_methods_and_nlgs_agree_on_random_spd_problems() {
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    for case in 0..120 {
+        let (dims, mu) = [(1, 0.0), (2, 0.0), (2, 0.3)][case % 3];
+        let p = random_problem(&mut rng, dims, mu);
+        for tol in [1e-4, 1e-10] {
+            let settings = ContactSettings {
+                tolerance: tol,
+                max_iterations: 100_000,
+                ..Default::default()
+            };
+            let what = format!("case {case} (d = {dims}, μ = {mu}, tol = {tol:e})");
+            let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
+            assert!(rg.converged, "{what}: {rg:?}");
+            for m in METHODS {
+                let (x, rx) = solved(&p, by(m, &settings));
+                assert!(rx.converged, "{what}, {m:?}: {rx:?}");
+                assert_same_solution(&p, &x, &g, tol, &format!("{what}, {m:?}/nlgs"));
+            }
+            // Well-conditioned problems: Newton alone solves them (no fall-back).
+            let (_, rn) = solved(&p, by(ContactSolver::Newton, &settings));
+            assert_eq!(rn.iterations, rn.newton, "{what}: {rn:?}");
+        }
+    }
+}
+
+#[test]
+fn regularisation_does_not_move_the_converged_velocities() {
+    // ε only perturbs the Newton matrix, not the laws: solves with ε = 10⁻¹², the
+    // default and 10⁻⁴ (10⁴ times the default) must each satisfy the exact laws and agree
+    // as any two solutions do (assert_same_solution).
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let settings = ContactSettings::default();
+    for case in 0..60 {
+        let (dims, mu) = [(1, 0.0), (2, 0.3)][case % 2];
+        let p = random_problem(&mut rng, dims, mu);
+        // Newton alone (no fall-back), reported as a contact solve.
+        let run = |eps: f64| {
+            let o = newton::Options {
+                regularisation: eps,
+                ..Default::default()
+            };
+            solved(&p, |c, ops, e| {
+                let scale = c
+                    .iter()
+                    .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+                    .fold(0.0, f64::max);
+                let prob = newton::Problem::assemble(c, ops, e, scale).expect("a valid problem");
+                let mut r = prob.impulses(c);
+                let out = prob.iterate(&mut r, settings.tolerance, &o);
+                prob.store(&r, c);
+                ContactReport {
+                    converged: out.converged,
+                    iterations: out.iterations,
+                    residual: out.residual,
+                    ..Default::default()
+                }
+            })
+        };
+        let (base, rb) = run(newton::REGULARISATION);
+        assert!(rb.converged, "case {case}: {rb:?}");
+        for eps in [1e-12, 1e-4] {
+            let (other, ro) = run(eps);
+            assert!(ro.converged, "case {case}, ε = {eps:e}: {ro:?}");
+            let what = format!("case {case}, ε = {eps:e} against the default");
+            assert_same_solution(&p, &other, &base, settings.tolerance, &what);
+        }
+    }
+}
+
+/// The compaction box of `count` discs (2–4 mm, `cells` across the mean diameter) with
+/// the top wall at `speed` and the script's default step, 0.2 cells of wall travel.
+fn compaction(count: usize, cells: f64, speed: f64, friction: f64, solver: ContactSolver) -> Scene {
+    let spec = PackingSpec {
+        count,
+        ..Default::default()
+    };
+    let packing = spec.generate().unwrap();
+    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
+    let mat = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0).unwrap());
+    let mut settings = SolverSettings {
+        dt: 0.2 * cell / speed,
+        ..Default::default()
+    };
+    settings.contact.solver = solver;
+    let mut b = CompactionBox::new(
+        &packing, spec.d_min, spec.d_max, cells, mat, settings, speed,
+    )
+    .unwrap();
+    b.scene.friction = friction;
+    for w in b.scene.walls.iter_mut() {
+        w.friction = friction;
+    }
+    b.scene
+}
+
+/// The contact problem of the scene's next step, built by the step's own stages (as
+/// `benches/stages.rs` does), warm-started like the step.
+fn next_problem(s: &Scene) -> Problem {
+    let p = s.step_params(s.current_dt);
+    let plan = s.plan();
+    let cell = s.grid.cell;
+    let mut solvers: Vec<BodySolver> = s.bodies.iter().map(|_| BodySolver::default()).collect();
+    stages::particle_to_grid(&mut solvers, &s.bodies, &s.materials, cell, Vec2::zeros());
+    let warm: HashMap<_, _> = s
+        .contacts
+        .iter()
+        .filter(|c| c.impulse[0] > 0.0)
+        .map(|c| (c.key(), c.impulse))
+        .collect();
+    let input = DetectionInput {
+        walls: &s.walls,
+        body_contact: plan.body_contact,
+        friction: plan.friction,
+        body_friction: s.friction,
+        cell,
+        warm: &warm,
+    };
+    let mut contacts =
+        stages::detect_contacts(&s.bodies, &solvers, &input, &p, &s.settings.contact);
+    let v: Vec<Vec<Vec2>> = solvers.iter().map(|sv| sv.v_n.clone()).collect();
+    let res = stages::material(&mut solvers, &s.bodies, &s.materials, &v, &p);
+    stages::factorize(&mut solvers, &s.bodies, &p, s.step_count).unwrap();
+    let v_free = stages::free_velocity(&solvers, &v, res);
+    let dims = if plan.friction { 2 } else { 1 };
+    let (ops, entries) = stages::delassus_operator(&mut contacts, &solvers, &v_free, dims);
+    Problem {
+        contacts,
+        ops,
+        entries,
+        dims,
+        masses: Some(solvers.iter().map(|sv| sv.mass.iter().sum()).collect()),
+    }
+}
+
+#[test]
+fn the_methods_and_nlgs_agree_on_the_delassus_operators_of_pressed_discs() {
+    // Five discs (8 cells across) pressed by the top wall at 0.2 m/s and 195× the
+    // explicit step, frictionless and with μ = 0.3 between discs and on the walls: the
+    // problems of eight steps, solved by both methods from the same warm start.
+    for mu in [0.0, 0.3] {
+        let mut s = compaction(5, 8.0, 0.2, mu, ContactSolver::Newton);
+        let settings = s.settings.contact;
+        let mut solved_by_both = 0;
+        for step in 0..8 {
+            let p = next_problem(&s);
+            if !p.contacts.is_empty() {
+                let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
+                for m in METHODS {
+                    let (x, rx) = solved(&p, by(m, &settings));
+                    let what = format!("μ = {mu}, step {step}, {m:?}");
+                    assert!(rx.converged, "{what}: {rx:?}");
+                    if rg.converged {
+                        assert_same_solution(&p, &x, &g, settings.tolerance, &what);
+                    }
+                }
+                solved_by_both += rg.converged as usize;
+            }
+            s.step().unwrap();
+        }
+        assert!(
+            solved_by_both >= 4,
+            "μ = {mu}: only {solved_by_both} problems to compare"
+        );
+    }
+}
+
+#[test]
+fn long_steps_that_nlgs_cannot_solve_are_solved() {
+    // Six discs at 0.02 m/s and the script's step, 1950× the explicit limit: the
+    // compliance of the bodies couples all contacts and NLGS needs more than its 8000
+    // sweeps. Frictionless and with μ = 0.3, on every step of the run each method (with
+    // its fall-backs) converges within the cap, and where NLGS did not, its answer
+    // satisfies the exact laws all the same (the residual recomputed here from the
+    // bodies' blocks).
+    for mu in [0.0, 0.3] {
+        let mut s = compaction(6, 12.0, 0.02, mu, ContactSolver::Auto);
+        let settings = s.settings.contact;
+        let mut nlgs_failed = 0;
+        for step in 0..20 {
+            let p = next_problem(&s);
+            if !p.contacts.is_empty() {
+                let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
+                for m in METHODS {
+                    let (x, rx) = solved(&p, by(m, &settings));
+                    let what = format!("μ = {mu}, step {step}, {m:?}");
+                    assert!(
+                        rx.converged && rx.iterations <= settings.max_iterations,
+                        "{what}: {rx:?}"
+                    );
+                    let res = p.residual(&x, &what);
+                    assert!(
+                        res <= settings.tolerance * (1.0 + 1e-9),
+                        "{what}: {res:.3e}"
+                    );
+                    if rg.converged {
+                        assert_same_solution(&p, &x, &g, settings.tolerance, &what);
+                    }
+                }
+                if !rg.converged {
+                    assert_eq!(rg.iterations, settings.max_iterations);
+                    nlgs_failed += 1;
+                }
+            }
+            s.step().unwrap();
+        }
+        assert!(
+            nlgs_failed > 0,
+            "μ = {mu}: no step beyond NLGS's cap: the case tests nothing"
+        );
+    }
+}
