@@ -60,6 +60,7 @@ let vtk_every = param("vtk_every", 0.02);  // packing-fraction interval between 
 let vtk_precision = param("vtk_precision", "float32"); // VTK float type: "float32" | "float64"
 let force_chains = param("force_chains", false); // also write contacts.pvd and force_chains.pvd
 let compare = param("compare", false);     // the four materials of Figs. 3–5
+let contact_solver = param("contact_solver", "auto"); // "auto" | "nlgs" | "newton" | "mprgp"
 
 if material != "plastic" && material != "elastic" {
     throw `material = "${material}": allowed "elastic" or "plastic"`;
@@ -105,7 +106,7 @@ for run in runs {
     } else {
         elastic(#{ young: E, poisson: nu, density: rho })
     };
-    let settings = #{ cell: d_mean / cells, dt: dt, friction: friction };
+    let settings = #{ cell: d_mean / cells, dt: dt, friction: friction, contact_solver: contact_solver };
     if compare {
         settings.name = run.name;
     }
