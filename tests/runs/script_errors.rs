@@ -576,3 +576,26 @@ fn body_contact_spacing_must_be_whole_quarter_cells() {
     )
     .expect(0, &[]);
 }
+
+#[test]
+fn contact_solver_must_be_one_of_the_methods() {
+    for bad in ["\"gauss\"", "1", "\"Newton\""] {
+        run_text(
+            &format!("let s = scene(#{{ cell: 0.01, dt: 1e-5, contact_solver: {bad} }});"),
+            &[],
+        )
+        .expect(
+            2,
+            &[
+                "case.rhai:1:9: `contact_solver` must be \"nlgs\", \"newton\", \"auto\", \"mprgp\"",
+            ],
+        );
+    }
+    for good in ["nlgs", "newton", "auto", "mprgp"] {
+        run_text(
+            &format!("let s = scene(#{{ cell: 0.01, dt: 1e-5, contact_solver: \"{good}\" }});"),
+            &[],
+        )
+        .expect(0, &[]);
+    }
+}

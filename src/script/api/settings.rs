@@ -157,8 +157,8 @@ pub(super) fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f6
                     .map(|(n, _)| format!("\"{n}\""))
                     .collect();
                 return err(format!(
-                    "`contact_solver` must be {} (nonlinear Gauss–Seidel, semismooth Newton, \
-                     or Gauss–Seidel then Newton), got {v}",
+                    "`contact_solver` must be {} (Gauss–Seidel alone, semismooth Newton, \
+                     Gauss–Seidel then Newton and MPRGP, or MPRGP), got {v}",
                     allowed.join(", ")
                 ));
             }
