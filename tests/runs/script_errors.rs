@@ -586,9 +586,7 @@ fn contact_solver_must_be_one_of_the_methods() {
         )
         .expect(
             2,
-            &[
-                "case.rhai:1:9: `contact_solver` must be \"nlgs\", \"newton\", \"auto\", \"mprgp\"",
-            ],
+            &["case.rhai:1:9: `contact_solver` must be \"nlgs\", \"newton\", \"auto\", \"mprgp\""],
         );
     }
     for good in ["nlgs", "newton", "auto", "mprgp"] {
