@@ -24,7 +24,7 @@ struct Cli {
     script: Option<PathBuf>,
     /// Continue the interrupted run in DIR from its last checkpoint (same script, same
     /// parameters; history.csv and the VTK series are continued).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["script", "sets", "out", "force", "plan"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["script", "sets", "out", "force", "plan", "params"])]
     resume: Option<PathBuf>,
     /// Override a script parameter: --set NAME=VALUE (typed like the script's default).
     #[arg(long = "set", value_name = "NAME=VALUE")]
@@ -44,18 +44,22 @@ struct Cli {
     /// Print the effects plan and the work estimate, without stepping.
     #[arg(long)]
     plan: bool,
+    /// List the script's parameters (name, type, default, the comment on their line),
+    /// without running the script or writing anything.
+    #[arg(long, conflicts_with_all = ["sets", "out", "force", "plan"])]
+    params: bool,
     /// Sandbox: maximum number of script operations for the whole run (callbacks included).
-    #[arg(long, value_name = "N")]
-    max_operations: Option<u64>,
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_operations)]
+    max_operations: u64,
     /// Sandbox: maximum depth of nested function calls in the script.
-    #[arg(long, value_name = "N")]
-    max_call_levels: Option<usize>,
-    /// Sandbox: maximum length of a script string (bytes).
-    #[arg(long, value_name = "N")]
-    max_string_size: Option<usize>,
-    /// Sandbox: maximum number of elements of a script array.
-    #[arg(long, value_name = "N")]
-    max_array_size: Option<usize>,
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_call_levels)]
+    max_call_levels: usize,
+    /// Sandbox: maximum length of a script string (bytes; 0: no limit).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_string_size)]
+    max_string_size: usize,
+    /// Sandbox: maximum number of elements of a script array (0: no limit).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_array_size)]
+    max_array_size: usize,
 }
 
 fn main() {
@@ -182,6 +186,22 @@ fn run() -> Result<(), ScriptError> {
         };
         sets.push((k.trim().to_string(), v.to_string()));
     }
+    let limits = Limits {
+        max_operations: cli.max_operations,
+        max_call_levels: cli.max_call_levels,
+        max_string_size: cli.max_string_size,
+        max_array_size: cli.max_array_size,
+    };
+    if cli.params {
+        // `--params`: the script's parameters, without running it (nothing is written).
+        let script = cli.script.clone().expect("clap requires a script");
+        let list = script::list_params(&script, &limits)?;
+        print!("{}", list.render());
+        if let Some(why) = &list.stopped {
+            eprintln!("note: computed defaults are missing: the script stopped before its first scene: {why}");
+        }
+        return Ok(());
+    }
     // `--resume DIR`: the run's own script and parameters, checked against its checkpoint.
     let resume = match &cli.resume {
         Some(dir) => Some(plan_resume(dir)?),
@@ -202,19 +222,6 @@ fn run() -> Result<(), ScriptError> {
         .num_threads(threads)
         .build_global()
         .map_err(|e| ScriptError::Usage(format!("--threads {threads}: {e}")))?;
-    let mut limits = Limits::default();
-    if let Some(n) = cli.max_operations {
-        limits.max_operations = n;
-    }
-    if let Some(n) = cli.max_call_levels {
-        limits.max_call_levels = n;
-    }
-    if let Some(n) = cli.max_string_size {
-        limits.max_string_size = n;
-    }
-    if let Some(n) = cli.max_array_size {
-        limits.max_array_size = n;
-    }
     let (script, out) = match (&resume, &cli.resume) {
         (Some(r), Some(dir)) => {
             sets = r.sets.clone();

@@ -7,6 +7,9 @@ mod api;
 mod driver;
 mod errors;
 pub mod maps;
+mod params;
+
+pub use params::{list_params, ParamInfo, ParamList};
 
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
@@ -131,6 +134,8 @@ pub(crate) struct Params {
     pub sets: Vec<(String, String)>,
     /// Resolved values in first-use order.
     pub resolved: Vec<(String, String)>,
+    /// The defaults as the script gave them, in first-use order (for `--params`).
+    pub defaults: Vec<(String, rhai::Dynamic)>,
 }
 
 /// One scene of a script and what belongs to it alone: its observers, wall closures,
@@ -230,6 +235,9 @@ pub(crate) struct Shared {
     /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
     /// checkpoint is written) instead of stopping script code at once.
     pub defer_interrupt: Arc<AtomicBool>,
+    /// `--params`: the script's top-level code runs to its first `scene(…)`,
+    /// `packing(…)` or `plot(…)` to evaluate computed defaults, printing nothing.
+    pub params_only: bool,
 }
 
 /// Checkpoint schedule and resume state of a run (see [`crate::checkpoint`]).
@@ -270,6 +278,7 @@ impl Shared {
             params: Params {
                 sets: opts.sets.clone(),
                 resolved: Vec::new(),
+                defaults: Vec::new(),
             },
             opts,
             out_dir,
@@ -282,6 +291,7 @@ impl Shared {
             running: false,
             ckpt: Ckpt::default(),
             defer_interrupt: Arc::new(AtomicBool::new(false)),
+            params_only: false,
         }
     }
 
@@ -341,26 +351,6 @@ impl Shared {
 
 pub(crate) type SharedRef = Rc<RefCell<Shared>>;
 
-/// Names used as `param("NAME", …)` with a literal name in the script text.
-pub fn declared_params(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = text;
-    while let Some(i) = rest.find("param(") {
-        rest = &rest[i + 6..];
-        let t = rest.trim_start();
-        if let Some(stripped) = t.strip_prefix('"') {
-            if let Some(end) = stripped.find('"') {
-                let name = stripped[..end].to_string();
-                if !out.contains(&name) {
-                    out.push(name);
-                }
-            }
-        }
-    }
-    out
-}
-
-/// Default output directory: `out/<script stem>/`.
 /// How the command line writes a script's `print`/`debug` lines: it runs the closure it
 /// is given with its progress bar cleared (so the lines never land inside the bar).
 type LineGuard = Box<dyn Fn(&mut dyn FnMut()) + Send + Sync>;
@@ -382,6 +372,7 @@ fn with_terminal_lines(mut write: impl FnMut()) {
 /// The copy of the script in the output directory.
 pub const SCRIPT_COPY: &str = "script.rhai";
 
+/// Default output directory: `out/<script stem>/`.
 pub fn default_out_dir(script: &Path) -> PathBuf {
     let stem = script
         .file_stem()
@@ -427,9 +418,14 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
         }
         None
     });
-    // `print` and `debug` must not panic when stdout or stderr is closed (`| head`).
-    engine.on_print(|s| {
+    // `print` and `debug` must not panic when stdout or stderr is closed (`| head`);
+    // `--params` prints nothing of the script's.
+    let quiet = shared.borrow().params_only;
+    engine.on_print(move |s| {
         use std::io::Write;
+        if quiet {
+            return;
+        }
         with_terminal_lines(|| {
             let _ = writeln!(std::io::stdout(), "{s}");
         });
@@ -437,6 +433,9 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     let file = shared.borrow().opts.script.display().to_string();
     engine.on_debug(move |s, _, pos| {
         use std::io::Write;
+        if quiet {
+            return;
+        }
         with_terminal_lines(|| {
             let _ = writeln!(std::io::stderr(), "{file}:{pos:?}: {s}");
         });
@@ -502,22 +501,6 @@ fn run_with(
     let text = std::fs::read_to_string(&opts.script).map_err(|e| {
         ScriptError::Usage(format!("cannot read script {}: {e}", opts.script.display()))
     })?;
-    let declared = declared_params(&text);
-    for (k, _) in &opts.sets {
-        if !declared.contains(k) {
-            let hint = maps::suggestion(k, declared.iter().map(|s| s.as_str()))
-                .map(|s| format!(" (did you mean `{s}`?)"))
-                .unwrap_or_default();
-            return Err(ScriptError::Usage(format!(
-                "unknown --set name `{k}`{hint}; the script's parameters are: {}",
-                if declared.is_empty() {
-                    "(none)".to_string()
-                } else {
-                    declared.join(", ")
-                }
-            )));
-        }
-    }
     let out_dir = opts
         .out
         .clone()
@@ -538,13 +521,32 @@ fn run_with(
         b.root_ready = resume.is_some();
         b.ckpt.resume = resume;
     }
-    let engine = build_engine(&shared, &limits);
+    let mut engine = build_engine(&shared, &limits);
+    // The script as written (its parameters, its closures), then as it runs.
+    let tree = params::syntax_tree(&mut engine, &text);
     let fmt = |e: &EvalAltResult| {
         errors::format_error(&opts.script, e, Some(&engine), &limits, Some(&text))
     };
+    let tree = tree.map_err(|e| ScriptError::Script(fmt(&e.into())))?;
     let ast = engine
         .compile(&text)
         .map_err(|e| ScriptError::Script(fmt(&e.into())))?;
+    let declared = params::declared(&tree);
+    for (k, _) in &opts.sets {
+        if !declared.contains(k) {
+            let hint = maps::suggestion(k, declared.iter().map(|s| s.as_str()))
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(ScriptError::Usage(format!(
+                "unknown --set name `{k}`{hint}; the script's parameters are: {}",
+                if declared.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    declared.join(", ")
+                }
+            )));
+        }
+    }
     // A panic is a bug in mpmcd, not in the script: it ends the run as a failure (the
     // panic hook has printed where), and what was written stays valid.
     let result =

@@ -393,3 +393,69 @@ fn resume_runs_the_copy_of_the_script() {
     assert!(e.contains("stop here"), "{e}");
     assert!(e.contains("script.rhai:"), "the copy ran: {e}");
 }
+
+/// `--params` lists every `param` call of the script: name, type, default (computed
+/// ones marked) and the comment on its line, and runs nothing: no output directory.
+#[test]
+fn params_lists_the_parameters_without_running() {
+    let o = mpmcd(&["scripts/compaction.rhai", "--params"]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = |name: &str| {
+        text.lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("no line for `{name}` in:\n{text}"))
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    assert_eq!(line("count"), "count integer 300");
+    assert_eq!(line("d_min"), "d_min float 0.002 smallest diameter (m)");
+    assert_eq!(
+        line("material"),
+        "material string \"elastic\" \"elastic\" | \"plastic\""
+    );
+    assert_eq!(line("E"), "E float 1e7 Young's modulus (Pa)");
+    assert_eq!(
+        line("force_chains"),
+        "force_chains bool false also write contacts.pvd and force_chains.pvd"
+    );
+    // dt's default is computed from the others (wall_step · ⟨d⟩ / cells / speed).
+    let dt = line("dt");
+    assert!(
+        dt.starts_with("dt float 2.31") && dt.ends_with("(computed)"),
+        "{dt}"
+    );
+
+    let (dir, path) = script(&format!(
+        "let n = param(\"n\", 3); // count\nprint(\"not printed\");\n{GOOD}"
+    ));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+        .current_dir(dir.path())
+        .arg(&path)
+        .arg("--params")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!text.contains("not printed"), "{text}");
+    for name in ["n", "E", "nu", "dt"] {
+        assert!(
+            text.lines()
+                .any(|l| l.split_whitespace().next() == Some(name)),
+            "{name}: {text}"
+        );
+    }
+    let entries: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        entries,
+        vec![std::ffi::OsString::from("case.rhai")],
+        "nothing written"
+    );
+    // --params takes no --set, --out or --plan.
+    let o = mpmcd(&["scripts/compaction.rhai", "--params", "--set", "count=3"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

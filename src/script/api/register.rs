@@ -44,6 +44,7 @@ fn register_globals(engine: &mut Engine, shared: &SharedRef) {
 
     let sh = shared.clone();
     engine.register_fn("scene", move |m: Map| -> RResult<SceneHandle> {
+        stop_for_params(&sh)?;
         let (cell, settings, gravity, friction) = settings_from(&m)?;
         let name = m.get("name").map(scene_name).transpose()?;
         let mut b = sh
@@ -98,7 +99,25 @@ fn register_globals(engine: &mut Engine, shared: &SharedRef) {
         })
     });
     let sh = shared.clone();
-    engine.register_fn("plot", move |m: Map| plot_run(&sh, m));
+    engine.register_fn("plot", move |m: Map| {
+        stop_for_params(&sh)?;
+        plot_run(&sh, m)
+    });
+    // A packing is the first expensive call of a script: `--params` stops there too.
+    let sh = shared.clone();
+    engine.register_fn("packing", move |m: Map| {
+        stop_for_params(&sh)?;
+        packing(m)
+    });
+}
+
+/// `--params` evaluates the script's top-level code up to its first scene, packing or
+/// plot: there it ends the script.
+fn stop_for_params(sh: &SharedRef) -> RResult<()> {
+    match sh.try_borrow() {
+        Ok(b) if b.params_only => crate::script::terminate(crate::script::params::PARAMS_DONE),
+        _ => Ok(()),
+    }
 }
 
 /// What builds a scene: discs, walls, packings, observers, output and run control. A
@@ -366,7 +385,6 @@ fn register_scene_state(engine: &mut Engine) {
     engine.register_get("mean_max_curvature", |h: &mut SceneHandle| {
         with_scene(&h.sh, h.idx, crate::analysis::measure::mean_max_curvature)
     });
-    engine.register_fn("packing", packing);
     engine.register_fn("fit_compaction", fit_compaction);
 }
 

@@ -162,6 +162,9 @@ pub(super) fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dyn
         .rev()
         .find(|(k, _)| k == name)
         .map(|(_, v)| v.clone());
+    if !b.params.defaults.iter().any(|(k, _)| k == name) {
+        b.params.defaults.push((name.to_string(), default.clone()));
+    }
     let value = match set {
         None => default,
         Some(text) => {
