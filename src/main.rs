@@ -15,9 +15,34 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mpmcd::checkpoint::{self, ResumePlan};
 use mpmcd::script::{self, Limits, Outcome, Progress, RunOptions, ScriptError};
 
+/// Examples and exit codes, after the options in `--help`.
+const AFTER_HELP: &str = "\
+Examples:
+  mpmcd scripts/compaction.rhai
+      Run the script with its defaults; output in out/compaction/.
+  mpmcd scripts/compaction.rhai --set count=30 --set cells=4 -o out/quick
+      Override parameters (typed like their defaults), choose the output directory.
+  mpmcd scripts/compaction.rhai --params
+      List the script's parameters with their types, defaults and comments.
+  mpmcd scripts/compaction.rhai --plan
+      Print the stages a step will run and the size of the problem, without stepping.
+  mpmcd --resume out/compaction
+      Continue an interrupted or failed run from its last checkpoint.
+  RAYON_NUM_THREADS=4 mpmcd scripts/single_disc.rhai -q
+      Four worker threads (-j 4 does the same), no progress display.
+
+Exit status:
+  0    done
+  1    the run failed (e.g. a step did not converge, the disk is full); what was
+       written stays valid
+  2    bad usage or script error (reported as file:line:column: message)
+  130  interrupted (Ctrl-C); continue with --resume DIR
+
+Scripting API, units and defaults: docs/scripting.md.";
+
 /// Implicit MPM with Contact Dynamics for soft particles: runs an experiment script.
 #[derive(Parser, Debug)]
-#[command(name = "mpmcd", version, about)]
+#[command(name = "mpmcd", version, about, after_help = AFTER_HELP)]
 struct Cli {
     /// The experiment script (Rhai), e.g. scripts/compaction.rhai.
     #[arg(required_unless_present = "resume")]
@@ -30,13 +55,14 @@ struct Cli {
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
     /// Output directory (default: out/<script stem>/).
-    #[arg(long)]
+    #[arg(short = 'o', long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: $RAYON_NUM_THREADS when set, else on --resume the run's
+    /// own, else all cores).
+    #[arg(short = 'j', long, value_name = "N")]
     threads: Option<usize>,
     /// No progress bar (on a terminal) or status lines (otherwise).
-    #[arg(long)]
+    #[arg(short = 'q', long)]
     quiet: bool,
     /// Overwrite a non-empty output directory.
     #[arg(long)]
@@ -60,6 +86,46 @@ struct Cli {
     /// Sandbox: maximum number of elements of a script array (0: no limit).
     #[arg(long, value_name = "N", default_value_t = Limits::default().max_array_size)]
     max_array_size: usize,
+}
+
+/// The environment variable that sets the number of worker threads when `--threads`
+/// is not given (rayon's own name for it).
+const THREADS_ENV: &str = "RAYON_NUM_THREADS";
+
+/// Worker threads: `--threads`, else `RAYON_NUM_THREADS` (a positive integer; empty
+/// counts as unset), else the resumed run's, else all cores. A `RAYON_NUM_THREADS` that
+/// is not a positive integer is a usage error naming it (ignored when `--threads` is
+/// given).
+fn worker_threads(cli: Option<usize>, resumed: Option<usize>) -> Result<usize, ScriptError> {
+    if let Some(n) = cli {
+        if n == 0 {
+            return Err(ScriptError::Usage("--threads must be at least 1".into()));
+        }
+        return Ok(n);
+    }
+    match std::env::var(THREADS_ENV) {
+        Ok(v) if v.trim().is_empty() => {}
+        Ok(v) => {
+            return match v.trim().parse::<usize>() {
+                Ok(n) if n > 0 => Ok(n),
+                _ => Err(ScriptError::Usage(format!(
+                    "{THREADS_ENV}={v:?}: expected a positive integer (the number of worker \
+                     threads); set it to one, unset it, or give --threads N"
+                ))),
+            };
+        }
+        Err(std::env::VarError::NotPresent) => {}
+        Err(std::env::VarError::NotUnicode(v)) => {
+            return Err(ScriptError::Usage(format!(
+                "{THREADS_ENV}={v:?}: expected a positive integer (the number of worker threads)"
+            )));
+        }
+    }
+    Ok(resumed.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    }))
 }
 
 fn main() {
@@ -207,17 +273,7 @@ fn run() -> Result<(), ScriptError> {
         Some(dir) => Some(plan_resume(dir)?),
         None => None,
     };
-    let threads = cli
-        .threads
-        .or(resume.as_ref().map(|r| r.threads))
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
-    if threads == 0 {
-        return Err(ScriptError::Usage("--threads must be at least 1".into()));
-    }
+    let threads = worker_threads(cli.threads, resume.as_ref().map(|r| r.threads))?;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
@@ -277,7 +333,7 @@ fn run() -> Result<(), ScriptError> {
     {
         // Script `print`/`debug` lines are written with the bar cleared.
         let b = bar.clone();
-        script::set_line_guard(move |write| b.suspend(|| write()));
+        script::set_line_guard(move |write| b.suspend(write));
     }
     let bar2 = bar.clone();
     let mut status = StatusLine::new(STATUS_EVERY_SECONDS);

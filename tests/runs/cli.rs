@@ -459,3 +459,86 @@ fn params_lists_the_parameters_without_running() {
     let o = mpmcd(&["scripts/compaction.rhai", "--params", "--set", "count=3"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+/// `-o`, `-j` and `-q` are `--out`, `--threads` and `--quiet`; `--help` shows examples
+/// and the exit codes.
+#[test]
+fn short_options_and_help() {
+    let (dir, path) = script(GOOD);
+    let out = dir.path().join("short");
+    let o = mpmcd(&[
+        path.to_str().unwrap(),
+        "-q",
+        "-j",
+        "1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stdout.is_empty() && o.stderr.is_empty(), "quiet");
+    assert_eq!(mpmcd::io::RunInfo::read(&out).unwrap().threads, 1);
+
+    let o = mpmcd(&["--help"]);
+    assert!(o.status.success());
+    let help = String::from_utf8_lossy(&o.stdout);
+    for piece in [
+        "-o, --out <DIR>",
+        "-j, --threads <N>",
+        "-q, --quiet",
+        "--params",
+        "Examples:",
+        "--set count=30",
+        "--resume out/compaction",
+        "--plan",
+        "Exit status:",
+        "0    done",
+        "1    the run failed",
+        "2    bad usage or script error",
+        "130  interrupted",
+    ] {
+        assert!(help.contains(piece), "missing `{piece}` in:\n{help}");
+    }
+}
+
+/// Without `--threads`, `RAYON_NUM_THREADS` sets the worker threads (recorded as
+/// `threads` in run.json); `--threads` wins; a value that is not a positive integer is
+/// a usage error that names the variable.
+#[test]
+fn rayon_num_threads_is_honoured() {
+    let (dir, path) = script(GOOD);
+    let run_with = |env: &str, extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+            .env("RAYON_NUM_THREADS", env)
+            .arg(&path)
+            .args(["-q", "-o"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        (o, out)
+    };
+    let threads = |out: &Path| -> u64 {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        json["threads"].as_u64().unwrap()
+    };
+    let (o, out) = run_with("3", &[], "env3");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(threads(&out), 3);
+    let (o, out) = run_with("3", &["-j", "2"], "cli2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(threads(&out), 2);
+    for bad in ["abc", "0", "-1", "2.5"] {
+        let (o, out) = run_with(bad, &[], &format!("bad{bad}"));
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {e}");
+        assert!(
+            e.contains(&format!("RAYON_NUM_THREADS=\"{bad}\"")) && e.contains("positive integer"),
+            "{bad}: {e}"
+        );
+        assert!(!out.exists());
+    }
+    let (o, _) = run_with("abc", &["--threads", "1"], "cli1");
+    assert!(o.status.success(), "--threads wins: {}", stderr(&o));
+}
