@@ -74,7 +74,8 @@ struct Cli {
     /// without running the script or writing anything.
     #[arg(long, conflicts_with_all = ["sets", "out", "force", "plan"])]
     params: bool,
-    /// Sandbox: maximum number of script operations for the whole run (callbacks included).
+    /// Sandbox: maximum number of script operations between two engine steps (the count
+    /// restarts at each step and when run_until returns; 0: no limit).
     #[arg(long, value_name = "N", default_value_t = Limits::default().max_operations)]
     max_operations: u64,
     /// Sandbox: maximum depth of nested function calls in the script.

@@ -80,12 +80,15 @@ pub(super) fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr
         b.running = true;
         b.defer_interrupt.store(true, Ordering::SeqCst);
     }
+    // When run_until returns to the script (done or failed), the script's code after
+    // it gets a fresh operation count.
     struct Running(SharedRef);
     impl Drop for Running {
         fn drop(&mut self) {
             if let Ok(mut b) = self.0.try_borrow_mut() {
                 b.running = false;
                 b.defer_interrupt.store(false, Ordering::SeqCst);
+                b.engine_advanced();
             }
         }
     }
@@ -135,7 +138,22 @@ impl ScriptRun<'_, '_> {
     /// Calls a script closure with the scene handle; `what` names it in an error.
     fn call(&self, f: &FnPtr, what: &str) -> RResult<Dynamic> {
         f.call_within_context::<Dynamic>(self.ctx, (self.h.clone(),))
-            .map_err(|e| in_callback(e, what, self.ctx.call_position()))
+            .map_err(|e| self.in_closure(e, f, what))
+    }
+
+    /// An error from the closure `f` (see [`in_callback`]).
+    fn in_closure(
+        &self,
+        e: Box<rhai::EvalAltResult>,
+        f: &FnPtr,
+        what: &str,
+    ) -> Box<rhai::EvalAltResult> {
+        let closure = self
+            .sh
+            .try_borrow()
+            .ok()
+            .and_then(|b| b.closures.get(f.fn_name()).copied());
+        in_callback(e, what, self.ctx.call_position(), closure)
     }
 }
 
@@ -204,9 +222,8 @@ impl Experiment for ScriptRun<'_, '_> {
             let what = format!("in the velocity closure of wall {id}");
             let v = f
                 .call_within_context::<Dynamic>(self.ctx, (t,))
-                .map_err(|e| in_callback(e, &what, self.ctx.call_position()))?;
-            let v = as_vec2(&v, "velocity")
-                .map_err(|e| in_callback(e, &what, self.ctx.call_position()))?;
+                .map_err(|e| self.in_closure(e, &f, &what))?;
+            let v = as_vec2(&v, "velocity").map_err(|e| self.in_closure(e, &f, &what))?;
             with_scene_mut(sh, idx, |s| {
                 s.walls[id].velocity = v;
                 Ok(())
@@ -229,6 +246,8 @@ impl Experiment for ScriptRun<'_, '_> {
             sh.borrow_mut().failure = Some(ScriptError::Run(e.to_string()));
             return err(e.to_string());
         }
+        // The engine advanced: the sandbox's operation count restarts.
+        sh.borrow().engine_advanced();
         Ok(())
     }
 

@@ -13,17 +13,23 @@ use super::Limits;
 /// [`in_callback`] adds; what follows it is the description of the callback.
 const CONTEXT_MARK: &str = "mpmcd-context:";
 
-/// Token of the `ErrorTerminated` raised when the whole run used up its operations.
+/// Token of the `ErrorTerminated` raised when the script ran more operations than allowed
+/// between two engine advances.
 pub(crate) const OPERATIONS: &str = "mpmcd-too-many-operations";
 
 /// Attributes an error raised inside a script callback (run by the engine, e.g. an
 /// `every` observer) to that callback; `call` is the position of the engine call that ran
-/// it (`s.run_until(…)`). Errors a script cannot catch (sandbox limits, interrupts) stay
-/// uncatchable: they are wrapped in a system error rather than a function-call frame.
+/// it (`s.run_until(…)`), `closure` that of the callback's closure in the script, when
+/// known ([`closure_positions`]). Errors a script cannot catch (sandbox limits,
+/// interrupts) stay uncatchable: they are wrapped in a system error rather than a
+/// function-call frame. Rhai gives such an error the position of the outermost call it
+/// passed through, which says nothing about the callback: it is placed at the closure
+/// instead.
 pub(crate) fn in_callback(
     mut e: Box<EvalAltResult>,
     what: &str,
     call: Position,
+    closure: Option<Position>,
 ) -> Box<EvalAltResult> {
     let tag = format!("{CONTEXT_MARK}{what}");
     if e.is_catchable() {
@@ -34,10 +40,34 @@ pub(crate) fn in_callback(
             Position::NONE,
         ));
     }
-    if e.position().is_none() {
-        e.set_position(call);
+    match closure {
+        Some(p) => {
+            e.set_position(p);
+        }
+        None if e.position().is_none() => {
+            e.set_position(call);
+        }
+        None => {}
     }
     Box::new(EvalAltResult::ErrorSystem(tag, e))
+}
+
+/// Where each closure of the script starts (its `|`), by the name Rhai gives its
+/// function (`anon$…`).
+pub(crate) fn closure_positions(ast: &rhai::AST) -> std::collections::HashMap<String, Position> {
+    use rhai::{ASTNode, Expr, FnPtr};
+    let mut out = std::collections::HashMap::new();
+    ast.walk(&mut |path: &[ASTNode]| {
+        if let Some(ASTNode::Expr(Expr::DynamicConstant(v, pos))) = path.last() {
+            if let Some(f) = v.read_lock::<FnPtr>() {
+                if f.fn_name().starts_with("anon$") {
+                    out.insert(f.fn_name().to_string(), *pos);
+                }
+            }
+        }
+        true
+    });
+    out
 }
 
 /// One frame of an error chain: the callback or function it passed through, and the
@@ -263,16 +293,8 @@ fn message(e: &EvalAltResult, engine: Option<&Engine>, limits: &Limits) -> Strin
         E::ErrorRuntime(d, _) => d.to_string(),
         E::ErrorFunctionNotFound(sig, _) => function_not_found(sig, engine),
         E::ErrorDotExpr(m, _) => dot_expr(m, engine),
-        E::ErrorTerminated(t, _) if t.to_string() == OPERATIONS => format!(
-            "the script ran more than {} operations, the sandbox limit \
-             (an endless loop?); raise it with --max-operations N",
-            limits.max_operations
-        ),
-        E::ErrorTooManyOperations(_) => format!(
-            "the script ran more than {} operations, the sandbox limit \
-             (an endless loop?); raise it with --max-operations N",
-            limits.max_operations
-        ),
+        E::ErrorTerminated(t, _) if t.to_string() == OPERATIONS => operations(limits),
+        E::ErrorTooManyOperations(_) => operations(limits),
         E::ErrorStackOverflow(_) => format!(
             "function calls nested more than {} levels deep, the sandbox limit \
              (endless recursion?); raise it with --max-call-levels N",
@@ -307,6 +329,15 @@ fn message(e: &EvalAltResult, engine: Option<&Engine>, limits: &Limits) -> Strin
         },
         other => pretty_types(&strip_position(&other.to_string())),
     }
+}
+
+/// The message of the operation limit (see [`Limits::max_operations`]).
+fn operations(limits: &Limits) -> String {
+    format!(
+        "the script ran {} operations without letting the engine take a step, the sandbox \
+         limit (an endless loop?); raise it with --max-operations N (0: no limit)",
+        limits.max_operations
+    )
 }
 
 /// `file:line:column: message` for a Rhai error, followed by the callbacks and

@@ -11,7 +11,7 @@ mod params;
 
 pub use params::{list_params, ParamInfo, ParamList};
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::atomic::AtomicBool;
@@ -28,23 +28,34 @@ use crate::scene::Scene;
 /// Sandbox limits of the script engine (CLI-overridable).
 #[derive(Clone, Copy, Debug)]
 pub struct Limits {
-    /// Rhai operations for the whole run, callbacks included.
+    /// Rhai operations between two engine advances, callbacks included: the count
+    /// restarts at 0 when the engine completes a step and when `run_until` returns, so
+    /// a script, or a callback, that runs on without letting the engine advance is
+    /// stopped, however long the run. 0: no limit.
     pub max_operations: u64,
+    /// Depth of nested function calls.
     pub max_call_levels: usize,
+    /// Length of a string (bytes; 0: no limit).
     pub max_string_size: usize,
+    /// Elements of an array (0: no limit).
     pub max_array_size: usize,
 }
 
 impl Default for Limits {
     fn default() -> Self {
         Limits {
-            max_operations: 20_000_000_000,
+            max_operations: DEFAULT_MAX_OPERATIONS,
             max_call_levels: 64,
             max_string_size: 1 << 20,
             max_array_size: 10_000_000,
         }
     }
 }
+
+/// Default of [`Limits::max_operations`]: 2×10⁷ Rhai operations between two engine
+/// steps, about one second of a tight script loop (docs/scripting.md, "Sandbox"); a step
+/// of the shipped scripts' callbacks takes a few hundred.
+pub const DEFAULT_MAX_OPERATIONS: u64 = 20_000_000;
 
 /// How to run a script.
 #[derive(Clone, Debug)]
@@ -235,6 +246,10 @@ pub(crate) struct Shared {
     /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
     /// checkpoint is written) instead of stopping script code at once.
     pub defer_interrupt: Arc<AtomicBool>,
+    /// Script operations since the engine last advanced (see [`Limits::max_operations`]).
+    pub ops: Rc<Cell<u64>>,
+    /// Where each closure of the script starts, by its function name (error messages).
+    pub closures: std::collections::HashMap<String, Position>,
     /// `--params`: the script's top-level code runs to its first `scene(…)`,
     /// `packing(…)` or `plot(…)` to evaluate computed defaults, printing nothing.
     pub params_only: bool,
@@ -291,8 +306,16 @@ impl Shared {
             running: false,
             ckpt: Ckpt::default(),
             defer_interrupt: Arc::new(AtomicBool::new(false)),
+            ops: Rc::new(Cell::new(0)),
+            closures: Default::default(),
             params_only: false,
         }
+    }
+
+    /// The engine advanced (a step was completed, or `run_until` returned to the
+    /// script): the operation count of the sandbox restarts.
+    pub fn engine_advanced(&self) {
+        self.ops.set(0);
     }
 
     /// The scene built last (the one that runs).
@@ -393,7 +416,9 @@ pub(crate) const INTERRUPTED: &str = "mpmcd-interrupted";
 /// Builds the sandboxed engine with the mpmcd API registered.
 pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     let mut engine = Engine::new();
-    engine.set_max_operations(limits.max_operations);
+    // Operations are counted by `on_progress` below, between engine advances, not by
+    // Rhai over the whole evaluation.
+    engine.set_max_operations(0);
     engine.set_max_call_levels(limits.max_call_levels);
     engine.set_max_string_size(limits.max_string_size);
     engine.set_max_array_size(limits.max_array_size);
@@ -402,18 +427,20 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     // No file access from scripts: no module imports, no eval of generated code.
     engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
     engine.disable_symbol("eval");
-    // Rhai counts operations per call of a callback; this counter is for the whole run
-    // (callbacks included). Ctrl-C also stops script code outside `run_until`.
+    // One count of operations, callbacks included, since the engine last advanced
+    // (`Shared::engine_advanced`). Ctrl-C also stops script code outside `run_until`.
     let flag = shared.borrow().interrupt.clone();
     let defer = shared.borrow().defer_interrupt.clone();
-    let ops = std::sync::atomic::AtomicU64::new(0);
+    let ops = shared.borrow().ops.clone();
     let max_ops = limits.max_operations;
     engine.on_progress(move |_| {
         use std::sync::atomic::Ordering::Relaxed;
         if flag.load(Relaxed) && !defer.load(Relaxed) {
             return Some(rhai::Dynamic::from(INTERRUPTED.to_string()));
         }
-        if max_ops > 0 && ops.fetch_add(1, Relaxed) >= max_ops {
+        let n = ops.get() + 1;
+        ops.set(n);
+        if max_ops > 0 && n > max_ops {
             return Some(rhai::Dynamic::from(errors::OPERATIONS.to_string()));
         }
         None
@@ -531,6 +558,7 @@ fn run_with(
     let ast = engine
         .compile(&text)
         .map_err(|e| ScriptError::Script(fmt(&e.into())))?;
+    shared.borrow_mut().closures = errors::closure_positions(&tree);
     let declared = params::declared(&tree);
     for (k, _) in &opts.sets {
         if !declared.contains(k) {

@@ -63,11 +63,52 @@ fn endless_loop_is_stopped() {
         2,
         &[
             "case.rhai:2:",
-            "the script ran more than 100000 operations, the sandbox limit",
+            "the script ran 100000 operations without letting the engine take a step, the sandbox limit",
             "--max-operations",
         ],
     );
     assert!(r.took < Duration::from_secs(20), "{:?}", r.took);
+}
+
+/// The default limit (2×10⁷ operations between two engine steps) stops a script that
+/// hangs before building any scene, and an observer that hangs, within seconds: on
+/// two shared cores each took about one second (a tight loop runs about 2×10⁷ Rhai
+/// operations a second there). The 10 s bound is generous on purpose: it only fails
+/// when the limit is back to one for the whole run, which took minutes.
+#[test]
+fn a_hanging_script_or_callback_is_stopped_within_seconds_by_default() {
+    let r = run("let x = 0;\nloop { x += 1; }\n", &[]);
+    r.expect(
+        2,
+        &[
+            "case.rhai:2:",
+            &format!(
+                "the script ran {} operations without letting the engine take a step",
+                mpmcd::script::DEFAULT_MAX_OPERATIONS
+            ),
+            "raise it with --max-operations N (0: no limit)",
+        ],
+    );
+    assert!(r.took < Duration::from_secs(10), "{:?}", r.took);
+    assert!(!r.out.exists(), "nothing was written");
+
+    // The observer hangs at its third call: two steps were taken.
+    let r = run(
+        &format!(
+            "{SCENE}s.every(1.0e-4, |st| {{ let x = 0; if st.step >= 2 {{ loop {{ x += 1; }} }} }});\ns.run_until(|st| st.step >= 5);\n"
+        ),
+        &[],
+    );
+    // The position is the observer's closure (line 4, column 17: its `|`).
+    r.expect(
+        2,
+        &[
+            "case.rhai:4:17: the script ran 20000000 operations without letting the engine take a step",
+            "--max-operations",
+            "in an `every` observer",
+        ],
+    );
+    assert!(r.took < Duration::from_secs(10), "{:?}", r.took);
 }
 
 #[test]
@@ -79,22 +120,46 @@ fn endless_loop_inside_an_observer_is_stopped() {
     r.expect(
         2,
         &[
-            "case.rhai:5:3: the script ran more than 200000 operations",
+            "case.rhai:4:17: the script ran 200000 operations",
             "in an `every` observer",
         ],
     );
 }
 
+/// Observers that together run far more operations than the limit, but fewer than it
+/// between two steps, are not stopped; one step's worth over the limit is.
 #[test]
-fn operation_limit_counts_the_whole_run() {
-    // Each observer call is cheap, but 1000 steps of them exceed a small budget.
-    let r = run(
-        &format!(
-            "{SCENE}s.every(1.0e-4, |st| {{ let a = 0; for i in 0..100 {{ a += i; }} }});\ns.run_until(|st| st.step >= 1000);\n"
-        ),
-        &["--max-operations", "20000"],
+fn operation_limit_restarts_at_every_step() {
+    // About 400 operations per observer call, 200 steps: 80 000 in all.
+    let text = format!(
+        "{SCENE}s.every(1.0e-4, |st| {{ let a = 0; for i in 0..100 {{ a += i; }} }});\ns.run_until(|st| st.step >= 200);\n"
     );
-    r.expect(2, &["more than 20000 operations"]);
+    run(&text, &["--max-operations", "5000"]).expect(0, &[]);
+    run(&text, &["--max-operations", "100"]).expect(
+        2,
+        &[
+            "case.rhai:4:17: the script ran 100 operations",
+            "in an `every` observer",
+        ],
+    );
+}
+
+/// The script's code after `run_until` gets a fresh count. The observer's call and the
+/// code after the run each take about 30 000 operations (3 per loop iteration): 40 000
+/// holds either, not both.
+#[test]
+fn the_count_restarts_when_run_until_returns() {
+    let text = format!(
+        "{SCENE}s.every(1.0e-4, |st| {{ let a = 0; for i in 0..10000 {{ a += i; }} }});\n\
+         s.run_until(|st| st.step >= 3);\n\
+         let b = 0;\nfor i in 0..10000 {{ b += i; }}\n"
+    );
+    run(&text, &["--max-operations", "40000"]).expect(0, &[]);
+    // One observer call alone is over 25 000.
+    run(&text, &["--max-operations", "25000"]).expect(
+        2,
+        &["the script ran 25000 operations", "in an `every` observer"],
+    );
 }
 
 #[test]
