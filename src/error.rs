@@ -78,8 +78,9 @@ pub enum Error {
     /// A callback (wall motion, measure, script function) failed.
     #[error("{0}")]
     Callback(String),
-    /// Writing or reading output failed.
-    #[error("{path}: {source}")]
+    /// Writing or reading output failed. A full disk or quota is said so in words
+    /// ([`io_text`]).
+    #[error("{path}: {}", io_text(.source))]
     Io {
         path: String,
         #[source]
@@ -127,12 +128,46 @@ impl Error {
         }
     }
 
+    /// Whether this is an I/O error of a full disk or an exhausted quota (ENOSPC,
+    /// EDQUOT).
+    pub fn is_storage_full(&self) -> bool {
+        matches!(self, Error::Io { source, .. } if is_storage_full(source))
+    }
+
     /// Shorthand for an I/O error with the path it concerns.
     pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().display().to_string(),
             source,
         }
+    }
+}
+
+/// Whether `e` says the disk or the quota is full.
+fn is_storage_full(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind;
+    matches!(e.kind(), ErrorKind::StorageFull | ErrorKind::QuotaExceeded)
+}
+
+/// The text of an I/O error: the system's, except for a full disk or quota, which is
+/// said in words together with what it means for the files already written (each is
+/// written whole, then renamed, so none is left half-written).
+pub fn io_text(e: &std::io::Error) -> String {
+    use std::io::ErrorKind;
+    let code = e
+        .raw_os_error()
+        .map(|n| format!(" (os error {n})"))
+        .unwrap_or_default();
+    match e.kind() {
+        ErrorKind::StorageFull => format!(
+            "no space left on device{code}: the disk is full; the files written before \
+             are complete and readable"
+        ),
+        ErrorKind::QuotaExceeded => format!(
+            "disk quota exceeded{code}: no space left for this user; the files written \
+             before are complete and readable"
+        ),
+        _ => e.to_string(),
     }
 }
 

@@ -56,7 +56,15 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     let tmp = temp_path_for(path, None);
     let written = (|| -> std::io::Result<()> {
         let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
+        if let Some(room) = full_disk::room(path, bytes.len()) {
+            // A simulated full disk: what fits is written, then the write fails.
+            f.write_all(&bytes[..room])?;
+            if room < bytes.len() {
+                return Err(std::io::Error::from_raw_os_error(full_disk::ENOSPC));
+            }
+        } else {
+            f.write_all(bytes)?;
+        }
         f.sync_all()
     })();
     if let Err(e) = written {
@@ -64,6 +72,55 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
         return Err(Error::io(path, e));
     }
     commit_temp(&tmp, path)
+}
+
+/// Test support: simulated full disks, so that what a run leaves behind on a full disk
+/// can be tested without a small file system (which needs root to mount).
+///
+/// While a directory is registered with [`full_disk::simulate`], every [`write_atomic`]
+/// into it or below it draws on its `free` bytes; a write that needs more than is left
+/// writes what fits into its temporary file and then fails as a full disk does (ENOSPC,
+/// raw OS error 28), and the temporary file is removed. Other directories are not
+/// affected, so tests running in parallel do not disturb each other.
+#[doc(hidden)]
+pub mod full_disk {
+    use std::path::{Path, PathBuf};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Mutex;
+
+    /// Linux's `ENOSPC`: what a write to a full disk returns.
+    pub const ENOSPC: i32 = 28;
+
+    static ARMED: AtomicBool = AtomicBool::new(false);
+    static DIRS: Mutex<Vec<(PathBuf, u64)>> = Mutex::new(Vec::new());
+
+    /// From now on, writes below `dir` have `free` bytes in all.
+    pub fn simulate(dir: &Path, free: u64) {
+        let mut d = DIRS.lock().unwrap_or_else(|e| e.into_inner());
+        d.retain(|(p, _)| p != dir);
+        d.push((dir.to_path_buf(), free));
+        ARMED.store(true, Ordering::SeqCst);
+    }
+
+    /// Writes below `dir` are no longer limited.
+    pub fn end(dir: &Path) {
+        let mut d = DIRS.lock().unwrap_or_else(|e| e.into_inner());
+        d.retain(|(p, _)| p != dir);
+        ARMED.store(!d.is_empty(), Ordering::SeqCst);
+    }
+
+    /// How many of `len` bytes a write to `path` may put on disk (`None`: no simulated
+    /// disk holds `path`, write everything).
+    pub(super) fn room(path: &Path, len: usize) -> Option<usize> {
+        if !ARMED.load(Ordering::Relaxed) {
+            return None;
+        }
+        let mut d = DIRS.lock().unwrap_or_else(|e| e.into_inner());
+        let (_, free) = d.iter_mut().find(|(dir, _)| path.starts_with(dir))?;
+        let n = (*free).min(len as u64);
+        *free -= n;
+        Some(n as usize)
+    }
 }
 
 /// Renames a finished temporary file over `path` and syncs the directory entry.
@@ -253,6 +310,27 @@ mod tests {
         assert!(matches!(err, Error::Io { .. }));
         assert!(err.to_string().contains("a.txt"), "{err}");
         assert!(names(tmp.path()).is_empty());
+    }
+
+    #[test]
+    fn a_full_disk_fails_the_write_and_keeps_the_old_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("history.csv");
+        write_atomic(&p, b"step,time\n1,0.1\n").unwrap();
+        full_disk::simulate(tmp.path(), 10);
+        let err = write_atomic(&p, b"step,time\n1,0.1\n2,0.2\n").unwrap_err();
+        full_disk::end(tmp.path());
+        let msg = err.to_string();
+        assert!(err.is_storage_full(), "{msg}");
+        assert!(
+            msg.contains("history.csv: no space left on device (os error 28)"),
+            "{msg}"
+        );
+        assert_eq!(fs::read(&p).unwrap(), b"step,time\n1,0.1\n");
+        assert_eq!(names(tmp.path()), vec!["history.csv".to_string()]);
+        // Other directories, and this one afterwards, are not limited.
+        write_atomic(&p, b"x").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"x");
     }
 
     #[test]

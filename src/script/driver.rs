@@ -52,7 +52,8 @@ fn note_run(sh: &SharedRef, idx: usize) -> RResult<()> {
         Some(e) => *e = entry,
         None => info.scenes.push(entry),
     }
-    engine_result(info.write(&b.out_dir))
+    let written = info.write(&b.out_dir);
+    super::output_result(b, written)
 }
 
 /// `run_until(pred)` of scene `h`: refuses a nested run, prepares the output and
@@ -212,7 +213,8 @@ impl Experiment for ScriptRun<'_, '_> {
     /// (evaluated at the start of the step).
     fn before_step(&mut self) -> RResult<()> {
         let (sh, idx) = (&self.sh, self.idx);
-        engine_result(super::maybe_checkpoint(sh, idx))?;
+        let written = super::maybe_checkpoint(sh, idx);
+        super::output_result(&mut sh.borrow_mut(), written)?;
         let motions: Vec<(usize, FnPtr)> = sh.borrow().scenes[idx].motions.clone();
         if motions.is_empty() {
             return Ok(());
@@ -278,12 +280,13 @@ impl Experiment for ScriptRun<'_, '_> {
             let mut b = sh.borrow_mut();
             (b.sink)(&pr);
         }
-        let _ = with_output(sh, idx, |o, _| o.maybe_flush());
-        Ok(())
+        // history.csv every few seconds: a failure to write it fails the run.
+        with_output(sh, idx, |o, _| o.maybe_flush())
     }
 
     fn finish(&mut self) -> RResult<()> {
         with_output(&self.sh, self.idx, |o, _| o.flush())?;
-        engine_result(super::write_checkpoint(&self.sh, self.idx, true))
+        let written = super::write_checkpoint(&self.sh, self.idx, true);
+        super::output_result(&mut self.sh.borrow_mut(), written)
     }
 }

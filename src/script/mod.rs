@@ -341,18 +341,28 @@ impl Shared {
     }
 
     /// Records the end of the run in run.ron: status, wall time and, per scene, the
-    /// steps made and the time spent in each stage.
-    fn finish(&mut self, status: crate::io::run_info::RunStatus) {
+    /// steps made and the time spent in each stage. Every scene's history is flushed
+    /// first; the first write that fails is returned (the later ones are still tried).
+    fn finish(&mut self, status: crate::io::run_info::RunStatus) -> crate::Result<()> {
         let wall = self.started.elapsed().as_secs_f64();
+        let mut first_err = None;
         for st in self.scenes.iter_mut() {
             if let Some(o) = st.output.as_mut() {
-                let _ = o.flush();
+                if let Err(e) = o.flush() {
+                    first_err.get_or_insert(e);
+                }
             }
         }
         let Some(info) = self.run_info.as_mut() else {
-            return;
+            return first_err.map_or(Ok(()), Err);
         };
-        info.status = status;
+        // A run whose last rows could not be written did not finish.
+        info.status = match (&first_err, status) {
+            (Some(e), crate::io::run_info::RunStatus::Finished) => {
+                crate::io::run_info::RunStatus::Failed(format!("writing the output failed: {e}"))
+            }
+            (_, s) => s,
+        };
         info.wall_time_s = wall;
         for st in self.scenes.iter().filter(|s| s.ran) {
             let times: Vec<(String, String)> = stage_times(&st.scene)
@@ -368,11 +378,44 @@ impl Shared {
                 info.plan.details.extend(times);
             }
         }
-        let _ = info.write(&self.out_dir);
+        if let Err(e) = info.write(&self.out_dir) {
+            first_err.get_or_insert(e);
+        }
+        first_err.map_or(Ok(()), Err)
     }
 }
 
 pub(crate) type SharedRef = Rc<RefCell<Shared>>;
+
+/// The result of writing a running scene's output. An I/O error there (a full disk, a
+/// quota, a failing device) fails the run, exit status 1, as a failed step does: it is
+/// not the script's fault, and what was written before stays readable. On a full disk
+/// the message says how to continue once there is space, when a checkpoint exists.
+/// Any other error is a script error.
+pub(crate) fn output_result<T>(b: &mut Shared, r: crate::Result<T>) -> maps::RResult<T> {
+    let e = match r {
+        Ok(v) => return Ok(v),
+        Err(e @ crate::Error::Io { .. }) => e,
+        Err(e) => return maps::engine_result(Err(e)),
+    };
+    let msg = output_failure(&b.out_dir, &e);
+    if b.failure.is_none() {
+        b.failure = Some(ScriptError::Run(msg.clone()));
+    }
+    maps::err(msg)
+}
+
+/// The message of a failed output write `e` of the run in `out_dir`.
+fn output_failure(out_dir: &Path, e: &crate::Error) -> String {
+    let mut msg = format!("writing the output failed: {e}");
+    if e.is_storage_full() && checkpoint::latest_path(out_dir).is_file() {
+        msg += &format!(
+            "; once there is space, continue from the last checkpoint with `mpmcd --resume {}`",
+            out_dir.display()
+        );
+    }
+    msg
+}
 
 /// How the command line writes a script's `print`/`debug` lines: it runs the closure it
 /// is given with its progress bar cleared (so the lines never land inside the bar).
@@ -605,7 +648,7 @@ fn run_with(
             // A run failure the script caught with try/catch still fails the run.
             if let Some(f) = sh.failure.take() {
                 let status = crate::io::run_info::RunStatus::Failed(f.message().to_string());
-                sh.finish(status);
+                let _ = sh.finish(status);
                 return Err(f);
             }
             if let Some(r) = sh.ckpt.resume.as_ref() {
@@ -615,12 +658,10 @@ fn run_with(
                     r.latest.run.run_until_index
                 )));
             }
-            for st in sh.scenes.iter_mut() {
-                if let Some(out) = st.output.as_mut() {
-                    out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
-                }
+            // The last rows and run.ron's status: a failure to write them fails the run.
+            if let Err(e) = sh.finish(crate::io::run_info::RunStatus::Finished) {
+                return Err(ScriptError::Run(output_failure(&sh.out_dir, &e)));
             }
-            sh.finish(crate::io::run_info::RunStatus::Finished);
             Ok(Outcome::Finished {
                 steps: sh.scenes.iter().map(|s| s.scene.step_count).sum(),
                 stages: total_stage_times(sh.scenes.iter().map(|s| &s.scene)),
@@ -647,11 +688,11 @@ fn run_with(
                     }
                     other => crate::io::run_info::RunStatus::Failed(other.message().to_string()),
                 };
-                sh.finish(status);
+                let _ = sh.finish(status);
                 return Err(f);
             }
             let msg = fmt(&e);
-            sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
+            let _ = sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
     }

@@ -1,5 +1,5 @@
 //! mpmcd as a user runs it: the command line, the shipped scripts, the scripting API
-//! and its sandbox, checkpoints and resume, and the Rust driver. One test binary; each
+//! and its sandbox, checkpoints and resume, a full disk, and the Rust driver. One test binary; each
 //! module is one subject.
 
 #[path = "../common/mod.rs"]
@@ -8,6 +8,7 @@ mod common;
 mod cli;
 mod compaction;
 mod docs_examples;
+mod full_disk;
 mod identity;
 mod interrupt;
 mod load_unload;

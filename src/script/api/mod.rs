@@ -193,13 +193,27 @@ pub(super) fn with_output<T>(
         return closed(&b.scenes[idx], "write output");
     }
     if b.scenes[idx].output.is_none() {
-        engine_result(b.prepare_root())?;
+        // A directory that cannot be used (not empty, not a directory, not allowed) is
+        // the command line's or the script's error; a full disk fails the run.
+        let prepared = b.prepare_root();
+        full_disk_fails_run(b, prepared)?;
         // In the scene's folder; on `--resume`, the interrupted run's, reopened.
-        let mut out = engine_result(super::open_output(b, idx))?;
+        let opened = super::open_output(b, idx);
+        let mut out = full_disk_fails_run(b, opened)?;
         out.write_contacts = b.scenes[idx].write_contacts;
         engine_result(out.set_vtk_precision(b.scenes[idx].vtk_precision))?;
         b.scenes[idx].output = Some(out);
     }
     let st = &mut b.scenes[idx];
-    engine_result(f(st.output.as_mut().expect("created"), &st.scene))
+    let written = f(st.output.as_mut().expect("created"), &st.scene);
+    super::output_result(b, written)
+}
+
+/// [`super::output_result`] for a full disk or quota, [`engine_result`] for any other
+/// error (a script error).
+pub(super) fn full_disk_fails_run<T>(b: &mut super::Shared, r: crate::Result<T>) -> RResult<T> {
+    match r {
+        Err(e) if e.is_storage_full() => super::output_result(b, Err(e)),
+        other => engine_result(other),
+    }
 }

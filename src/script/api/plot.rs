@@ -136,7 +136,8 @@ pub(super) fn plot_run(sh: &SharedRef, map: Map) -> RResult<()> {
         }
         return crate::script::terminate(PLAN_DONE);
     }
-    engine_result(b.prepare_root())?;
+    let prepared = b.prepare_root();
+    full_disk_fails_run(&mut b, prepared)?;
     let path = engine_result(crate::output::path_inside(&b.out_dir, &spec.file))?;
     engine_result(spec.draw(&path))
 }
