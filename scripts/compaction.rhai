@@ -11,6 +11,8 @@
 // in its own folder (elastic/, H0/, H1/, H3/): elastic and von Mises with σy =
 // `yield_stress` and H = 0, 1, 3 MPa (`material` and `H` are then unused), and draws
 // their curves together in phi_sigma_materials.png (Fig. 3b) and plastic_fraction.png.
+// Every run draws its final packing coloured by von Mises stress in final_packing.png
+// (Fig. 2).
 
 let count = param("count", 300);
 let d_min = param("d_min", 2.0e-3);        // smallest diameter (m)
@@ -144,6 +146,11 @@ for run in runs {
     }
     s.run_until(|st| st.particle_volume / (width * (top.point[1] - bottom.point[1])) >= phi_max);
     s.write_vtk();
+    // The final packing as in Fig. 2: each particle's outline filled by its mean von
+    // Mises stress.
+    let phi_end = s.particle_volume / (width * (top.point[1] - bottom.point[1]));
+    s.plot_packing(#{ file: "final_packing.png",
+                      title: `Final packing (${label}), Φ = ${(phi_end * 1000.0).round() / 1000.0}` });
 
     // ---- Post-processing: the paper's models fitted to this run, and its figures.
     let phi = s.history("packing_fraction");

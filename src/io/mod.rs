@@ -9,15 +9,18 @@
 //! - [`history`]: `history.csv`, one row per recorded step.
 //! - [`run_info`]: `run.ron`, what was run and how it ended.
 //! - [`plot`]: PNG line plots.
+//! - [`packing_plot`]: a PNG picture of the bodies' outlines coloured by stress.
 
 pub mod atomic;
 pub mod history;
+pub mod packing_plot;
 pub mod plot;
 pub mod run_info;
 pub mod vtk;
 
 pub use atomic::{ensure_dir, prepare_output_dir, write_atomic};
 pub use history::{History, Row};
+pub use packing_plot::{packing_plot, PACKING_PLOT_SIZE};
 pub use plot::{line_plot, Axes, Series, SeriesStyle};
 pub use run_info::{PlanInfo, RunInfo, RunStatus};
 pub use vtk::{ContactFrame, Frame, OutlineFrame, ParticleFrame, PvdEntry, VtkSeries, WallFrame};

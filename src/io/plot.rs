@@ -87,10 +87,10 @@ const COLOURS: [RGBColor; 10] = [
 
 /// One axis: log or linear, and its range in transformed (log10 for log) space.
 #[derive(Clone, Copy, Debug)]
-struct Axis {
-    log: bool,
-    lo: f64,
-    hi: f64,
+pub(super) struct Axis {
+    pub(super) log: bool,
+    pub(super) lo: f64,
+    pub(super) hi: f64,
 }
 
 impl Axis {
@@ -158,7 +158,12 @@ fn make_axis(name: &str, log: bool, given: Option<(f64, f64)>, data: &[f64]) -> 
 }
 
 /// Clips the segment p–q to the box (Liang–Barsky), in transformed space.
-fn clip(p: (f64, f64), q: (f64, f64), x: &Axis, y: &Axis) -> Option<((f64, f64), (f64, f64))> {
+pub(super) fn clip(
+    p: (f64, f64),
+    q: (f64, f64),
+    x: &Axis,
+    y: &Axis,
+) -> Option<((f64, f64), (f64, f64))> {
     let (dx, dy) = (q.0 - p.0, q.1 - p.1);
     let mut t0: f64 = 0.0;
     let mut t1: f64 = 1.0;
@@ -264,7 +269,7 @@ fn geometry(s: &Series, x: &Axis, y: &Axis) -> Geometry {
 }
 
 /// Tick label: short, no float noise.
-fn fmt_tick(v: f64) -> String {
+pub(super) fn fmt_tick(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         return "0".into();
@@ -304,7 +309,7 @@ fn axis_tick(log: bool, v: f64) -> String {
 static FONT_TTF: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Registers [`FONT_TTF`] as plotters' `sans-serif` (once per process).
-fn register_font() -> std::result::Result<(), String> {
+pub(super) fn register_font() -> std::result::Result<(), String> {
     static REGISTERED: std::sync::OnceLock<std::result::Result<(), String>> =
         std::sync::OnceLock::new();
     REGISTERED
@@ -315,7 +320,7 @@ fn register_font() -> std::result::Result<(), String> {
         .clone()
 }
 
-fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Format(format!("plot {}: {e}", path.display()))
 }
 

@@ -115,6 +115,32 @@ fn departure_stress(
     bins.get(first_below).map(|(_, p)| *p)
 }
 
+/// `final_packing.png` (Fig. 2): a PNG of the packing picture's size in which the
+/// bodies, filled by their stress, cover a good part of the image (the square box fills
+/// most of the area left of the colour bar at Φ ≈ 0.93).
+fn final_packing_is_drawn(path: &Path) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
+    assert_eq!(
+        img.dimensions(),
+        mpmcd::io::PACKING_PLOT_SIZE,
+        "{}",
+        path.display()
+    );
+    let bg = mpmcd::io::packing_plot::BACKGROUND;
+    let coloured = img
+        .pixels()
+        .filter(|p| p.0 != [bg.0, bg.1, bg.2] && !(p.0[0] == p.0[1] && p.0[1] == p.0[2]))
+        .count();
+    let share = coloured as f64 / (img.width() * img.height()) as f64;
+    assert!(
+        share > 0.3,
+        "{}: {share:.2} of the pixels coloured",
+        path.display()
+    );
+}
+
 #[test]
 fn compaction_passes_jamming_and_orders_materials() {
     // The four materials of the paper's Figs. 3–5 as four scenes of one run, from the same
@@ -125,6 +151,9 @@ fn compaction_passes_jamming_and_orders_materials() {
     assert!(dir.path().join("phi_sigma_materials.png").exists());
     assert!(dir.path().join("plastic_fraction.png").exists());
     let names = ["elastic", "H3", "H1", "H0"];
+    for name in names {
+        final_packing_is_drawn(&dir.path().join(name).join("final_packing.png"));
+    }
     let yield_stress = 0.4e6; // the script's default σy (Pa)
     let mut curves = Vec::new();
     for name in names {

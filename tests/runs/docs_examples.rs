@@ -167,6 +167,7 @@ fn every_map_key_is_documented() {
         "s.add_wall(#{ zzz: 1 })",
         "s.plot(#{ zzz: 1 })",
         "s.plot(#{ file: \"a.png\", series: [#{ zzz: 1 }] })",
+        "s.plot_packing(#{ zzz: 1 })",
     ] {
         let keys = allowed_keys(call);
         assert!(!keys.is_empty(), "{call}");

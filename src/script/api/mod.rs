@@ -131,6 +131,8 @@ const PLOT_KEYS: &[&str] = &[
 
 const SERIES_KEYS: &[&str] = &["label", "x", "y", "style"];
 
+const PACKING_PLOT_KEYS: &[&str] = &["file", "title"];
+
 pub(super) const BUSY: &str = "the scene is busy (called from inside a step)";
 
 pub(super) fn with_scene<T>(sh: &SharedRef, idx: usize, f: impl FnOnce(&Scene) -> T) -> RResult<T> {

@@ -125,6 +125,31 @@ pub(super) fn plot(h: &mut SceneHandle, map: Map) -> RResult<()> {
     })
 }
 
+/// `s.plot_packing(#{ file, title })`: a picture of the scene's bodies as they stand,
+/// each outline filled by its mean von Mises stress, with the walls
+/// ([`crate::io::packing_plot`]). Like `plot`, a picture that cannot be drawn is a
+/// warning on stderr; a malformed map is a script error.
+pub(super) fn plot_packing(h: &mut SceneHandle, map: Map) -> RResult<()> {
+    check_keys(&map, "plot_packing(#{ … })", PACKING_PLOT_KEYS)?;
+    let Some(file) = map.get("file").map(|v| v.to_string()) else {
+        return err("plot_packing(#{ … }) needs `file`, e.g. \"final_packing.png\"");
+    };
+    let title = map.get("title").map(|v| v.to_string()).unwrap_or_default();
+    with_output(&h.sh, h.idx, move |o, scene| {
+        let path = o.path_inside(&file)?;
+        let outlines = crate::output::outline_frame(scene);
+        let walls = crate::output::wall_frame(scene);
+        let drawn =
+            std::panic::catch_unwind(|| crate::io::packing_plot(&path, &title, &outlines, &walls));
+        match drawn {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => eprintln!("warning: plot `{file}` not drawn: {e}"),
+            Err(_) => eprintln!("warning: plot `{file}` not drawn: the renderer failed"),
+        }
+        Ok(())
+    })
+}
+
 /// `plot(#{ … })`: a plot in the run's output directory, e.g. of curves collected from
 /// several scenes.
 pub(super) fn plot_run(sh: &SharedRef, map: Map) -> RResult<()> {

@@ -200,6 +200,7 @@ fn register_scene_building(engine: &mut Engine) {
         with_output(&h.sh, h.idx, |o, s| o.write_vtk(s))
     });
     engine.register_fn("plot", plot);
+    engine.register_fn("plot_packing", plot_packing);
     engine.register_fn("history", history_column);
     engine.register_set("progress", |h: &mut SceneHandle, f: FnPtr| {
         with_state_mut(&h.sh, h.idx, "set its progress closure", |st| {
