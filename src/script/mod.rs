@@ -53,8 +53,8 @@ impl Default for Limits {
 }
 
 /// Default of [`Limits::max_operations`]: 2×10⁷ Rhai operations between two engine
-/// steps, about one second of a tight script loop (docs/scripting.md, "Sandbox"); a step
-/// of the shipped scripts' callbacks takes a few hundred.
+/// steps, about one second of a tight script loop (docs/scripting.md, "Sandbox");
+/// `compaction.rhai` on 30 discs needs under 2000 between two steps.
 pub const DEFAULT_MAX_OPERATIONS: u64 = 20_000_000;
 
 /// How to run a script.
