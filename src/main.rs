@@ -15,28 +15,54 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mpmcd::checkpoint::{self, ResumePlan};
 use mpmcd::script::{self, Limits, Outcome, Progress, RunOptions, ScriptError};
 
+/// Examples and exit codes, after the options in `--help`.
+const AFTER_HELP: &str = "\
+Examples:
+  mpmcd scripts/compaction.rhai
+      Run the script with its defaults; output in out/compaction/.
+  mpmcd scripts/compaction.rhai --set count=30 --set cells=4 -o out/quick
+      Override parameters (typed like their defaults), choose the output directory.
+  mpmcd scripts/compaction.rhai --params
+      List the script's parameters with their types, defaults and comments.
+  mpmcd scripts/compaction.rhai --plan
+      Print the stages a step will run and the size of the problem, without stepping.
+  mpmcd --resume out/compaction
+      Continue an interrupted or failed run from its last checkpoint.
+  RAYON_NUM_THREADS=4 mpmcd scripts/single_disc.rhai -q
+      Four worker threads (-j 4 does the same), no progress display.
+
+Exit status:
+  0    done
+  1    the run failed (e.g. a step did not converge, the disk is full); what was
+       written stays valid
+  2    bad usage or script error (reported as file:line:column: message)
+  130  interrupted (Ctrl-C); continue with --resume DIR
+
+Scripting API, units and defaults: docs/scripting.md.";
+
 /// Implicit MPM with Contact Dynamics for soft particles: runs an experiment script.
 #[derive(Parser, Debug)]
-#[command(name = "mpmcd", version, about)]
+#[command(name = "mpmcd", version, about, after_help = AFTER_HELP)]
 struct Cli {
     /// The experiment script (Rhai), e.g. scripts/compaction.rhai.
     #[arg(required_unless_present = "resume")]
     script: Option<PathBuf>,
     /// Continue the interrupted run in DIR from its last checkpoint (same script, same
     /// parameters; history.csv and the VTK series are continued).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["script", "sets", "out", "force", "plan"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["script", "sets", "out", "force", "plan", "params"])]
     resume: Option<PathBuf>,
     /// Override a script parameter: --set NAME=VALUE (typed like the script's default).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
     /// Output directory (default: out/<script stem>/).
-    #[arg(long)]
+    #[arg(short = 'o', long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: $RAYON_NUM_THREADS when set, else on --resume the run's
+    /// own, else all cores).
+    #[arg(short = 'j', long, value_name = "N")]
     threads: Option<usize>,
     /// No progress bar (on a terminal) or status lines (otherwise).
-    #[arg(long)]
+    #[arg(short = 'q', long)]
     quiet: bool,
     /// Overwrite a non-empty output directory.
     #[arg(long)]
@@ -44,18 +70,63 @@ struct Cli {
     /// Print the effects plan and the work estimate, without stepping.
     #[arg(long)]
     plan: bool,
-    /// Sandbox: maximum number of script operations for the whole run (callbacks included).
-    #[arg(long, value_name = "N")]
-    max_operations: Option<u64>,
+    /// List the script's parameters (name, type, default, the comment on their line),
+    /// without running the script or writing anything.
+    #[arg(long, conflicts_with_all = ["sets", "out", "force", "plan"])]
+    params: bool,
+    /// Sandbox: maximum number of script operations between two engine steps (the count
+    /// restarts at each step and when run_until returns; 0: no limit).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_operations)]
+    max_operations: u64,
     /// Sandbox: maximum depth of nested function calls in the script.
-    #[arg(long, value_name = "N")]
-    max_call_levels: Option<usize>,
-    /// Sandbox: maximum length of a script string (bytes).
-    #[arg(long, value_name = "N")]
-    max_string_size: Option<usize>,
-    /// Sandbox: maximum number of elements of a script array.
-    #[arg(long, value_name = "N")]
-    max_array_size: Option<usize>,
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_call_levels)]
+    max_call_levels: usize,
+    /// Sandbox: maximum length of a script string (bytes; 0: no limit).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_string_size)]
+    max_string_size: usize,
+    /// Sandbox: maximum number of elements of a script array (0: no limit).
+    #[arg(long, value_name = "N", default_value_t = Limits::default().max_array_size)]
+    max_array_size: usize,
+}
+
+/// The environment variable that sets the number of worker threads when `--threads`
+/// is not given (rayon's own name for it).
+const THREADS_ENV: &str = "RAYON_NUM_THREADS";
+
+/// Worker threads: `--threads`, else `RAYON_NUM_THREADS` (a positive integer; empty
+/// counts as unset), else the resumed run's, else all cores. A `RAYON_NUM_THREADS` that
+/// is not a positive integer is a usage error naming it (ignored when `--threads` is
+/// given).
+fn worker_threads(cli: Option<usize>, resumed: Option<usize>) -> Result<usize, ScriptError> {
+    if let Some(n) = cli {
+        if n == 0 {
+            return Err(ScriptError::Usage("--threads must be at least 1".into()));
+        }
+        return Ok(n);
+    }
+    match std::env::var(THREADS_ENV) {
+        Ok(v) if v.trim().is_empty() => {}
+        Ok(v) => {
+            return match v.trim().parse::<usize>() {
+                Ok(n) if n > 0 => Ok(n),
+                _ => Err(ScriptError::Usage(format!(
+                    "{THREADS_ENV}={v:?}: expected a positive integer (the number of worker \
+                     threads); set it to one, unset it, or give --threads N"
+                ))),
+            };
+        }
+        Err(std::env::VarError::NotPresent) => {}
+        Err(std::env::VarError::NotUnicode(v)) => {
+            return Err(ScriptError::Usage(format!(
+                "{THREADS_ENV}={v:?}: expected a positive integer (the number of worker threads)"
+            )));
+        }
+    }
+    Ok(resumed.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    }))
 }
 
 fn main() {
@@ -182,39 +253,32 @@ fn run() -> Result<(), ScriptError> {
         };
         sets.push((k.trim().to_string(), v.to_string()));
     }
+    let limits = Limits {
+        max_operations: cli.max_operations,
+        max_call_levels: cli.max_call_levels,
+        max_string_size: cli.max_string_size,
+        max_array_size: cli.max_array_size,
+    };
+    if cli.params {
+        // `--params`: the script's parameters, without running it (nothing is written).
+        let script = cli.script.clone().expect("clap requires a script");
+        let list = script::list_params(&script, &limits)?;
+        print!("{}", list.render());
+        if let Some(why) = &list.stopped {
+            eprintln!("note: computed defaults are missing: the script stopped before its first scene: {why}");
+        }
+        return Ok(());
+    }
     // `--resume DIR`: the run's own script and parameters, checked against its checkpoint.
     let resume = match &cli.resume {
         Some(dir) => Some(plan_resume(dir)?),
         None => None,
     };
-    let threads = cli
-        .threads
-        .or(resume.as_ref().map(|r| r.threads))
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        });
-    if threads == 0 {
-        return Err(ScriptError::Usage("--threads must be at least 1".into()));
-    }
+    let threads = worker_threads(cli.threads, resume.as_ref().map(|r| r.threads))?;
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global()
         .map_err(|e| ScriptError::Usage(format!("--threads {threads}: {e}")))?;
-    let mut limits = Limits::default();
-    if let Some(n) = cli.max_operations {
-        limits.max_operations = n;
-    }
-    if let Some(n) = cli.max_call_levels {
-        limits.max_call_levels = n;
-    }
-    if let Some(n) = cli.max_string_size {
-        limits.max_string_size = n;
-    }
-    if let Some(n) = cli.max_array_size {
-        limits.max_array_size = n;
-    }
     let (script, out) = match (&resume, &cli.resume) {
         (Some(r), Some(dir)) => {
             sets = r.sets.clone();
@@ -270,7 +334,7 @@ fn run() -> Result<(), ScriptError> {
     {
         // Script `print`/`debug` lines are written with the bar cleared.
         let b = bar.clone();
-        script::set_line_guard(move |write| b.suspend(|| write()));
+        script::set_line_guard(move |write| b.suspend(write));
     }
     let bar2 = bar.clone();
     let mut status = StatusLine::new(STATUS_EVERY_SECONDS);

@@ -52,7 +52,8 @@ fn note_run(sh: &SharedRef, idx: usize) -> RResult<()> {
         Some(e) => *e = entry,
         None => info.scenes.push(entry),
     }
-    engine_result(info.write(&b.out_dir))
+    let written = info.write(&b.out_dir);
+    super::output_result(b, written)
 }
 
 /// `run_until(pred)` of scene `h`: refuses a nested run, prepares the output and
@@ -80,12 +81,15 @@ pub(super) fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr
         b.running = true;
         b.defer_interrupt.store(true, Ordering::SeqCst);
     }
+    // When run_until returns to the script (done or failed), the script's code after
+    // it gets a fresh operation count.
     struct Running(SharedRef);
     impl Drop for Running {
         fn drop(&mut self) {
             if let Ok(mut b) = self.0.try_borrow_mut() {
                 b.running = false;
                 b.defer_interrupt.store(false, Ordering::SeqCst);
+                b.engine_advanced();
             }
         }
     }
@@ -135,7 +139,22 @@ impl ScriptRun<'_, '_> {
     /// Calls a script closure with the scene handle; `what` names it in an error.
     fn call(&self, f: &FnPtr, what: &str) -> RResult<Dynamic> {
         f.call_within_context::<Dynamic>(self.ctx, (self.h.clone(),))
-            .map_err(|e| in_callback(e, what, self.ctx.call_position()))
+            .map_err(|e| self.in_closure(e, f, what))
+    }
+
+    /// An error from the closure `f` (see [`in_callback`]).
+    fn in_closure(
+        &self,
+        e: Box<rhai::EvalAltResult>,
+        f: &FnPtr,
+        what: &str,
+    ) -> Box<rhai::EvalAltResult> {
+        let closure = self
+            .sh
+            .try_borrow()
+            .ok()
+            .and_then(|b| b.closures.get(f.fn_name()).copied());
+        in_callback(e, what, self.ctx.call_position(), closure)
     }
 }
 
@@ -194,7 +213,8 @@ impl Experiment for ScriptRun<'_, '_> {
     /// (evaluated at the start of the step).
     fn before_step(&mut self) -> RResult<()> {
         let (sh, idx) = (&self.sh, self.idx);
-        engine_result(super::maybe_checkpoint(sh, idx))?;
+        let written = super::maybe_checkpoint(sh, idx);
+        super::output_result(&mut sh.borrow_mut(), written)?;
         let motions: Vec<(usize, FnPtr)> = sh.borrow().scenes[idx].motions.clone();
         if motions.is_empty() {
             return Ok(());
@@ -204,9 +224,8 @@ impl Experiment for ScriptRun<'_, '_> {
             let what = format!("in the velocity closure of wall {id}");
             let v = f
                 .call_within_context::<Dynamic>(self.ctx, (t,))
-                .map_err(|e| in_callback(e, &what, self.ctx.call_position()))?;
-            let v = as_vec2(&v, "velocity")
-                .map_err(|e| in_callback(e, &what, self.ctx.call_position()))?;
+                .map_err(|e| self.in_closure(e, &f, &what))?;
+            let v = as_vec2(&v, "velocity").map_err(|e| self.in_closure(e, &f, &what))?;
             with_scene_mut(sh, idx, |s| {
                 s.walls[id].velocity = v;
                 Ok(())
@@ -229,6 +248,8 @@ impl Experiment for ScriptRun<'_, '_> {
             sh.borrow_mut().failure = Some(ScriptError::Run(e.to_string()));
             return err(e.to_string());
         }
+        // The engine advanced: the sandbox's operation count restarts.
+        sh.borrow().engine_advanced();
         Ok(())
     }
 
@@ -259,12 +280,13 @@ impl Experiment for ScriptRun<'_, '_> {
             let mut b = sh.borrow_mut();
             (b.sink)(&pr);
         }
-        let _ = with_output(sh, idx, |o, _| o.maybe_flush());
-        Ok(())
+        // history.csv every few seconds: a failure to write it fails the run.
+        with_output(sh, idx, |o, _| o.maybe_flush())
     }
 
     fn finish(&mut self) -> RResult<()> {
         with_output(&self.sh, self.idx, |o, _| o.flush())?;
-        engine_result(super::write_checkpoint(&self.sh, self.idx, true))
+        let written = super::write_checkpoint(&self.sh, self.idx, true);
+        super::output_result(&mut self.sh.borrow_mut(), written)
     }
 }

@@ -7,8 +7,11 @@ mod api;
 mod driver;
 mod errors;
 pub mod maps;
+mod params;
 
-use std::cell::RefCell;
+pub use params::{list_params, ParamInfo, ParamList};
+
+use std::cell::{Cell, RefCell};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::atomic::AtomicBool;
@@ -25,23 +28,34 @@ use crate::scene::Scene;
 /// Sandbox limits of the script engine (CLI-overridable).
 #[derive(Clone, Copy, Debug)]
 pub struct Limits {
-    /// Rhai operations for the whole run, callbacks included.
+    /// Rhai operations between two engine advances, callbacks included: the count
+    /// restarts at 0 when the engine completes a step and when `run_until` returns, so
+    /// a script, or a callback, that runs on without letting the engine advance is
+    /// stopped, however long the run. 0: no limit.
     pub max_operations: u64,
+    /// Depth of nested function calls.
     pub max_call_levels: usize,
+    /// Length of a string (bytes; 0: no limit).
     pub max_string_size: usize,
+    /// Elements of an array (0: no limit).
     pub max_array_size: usize,
 }
 
 impl Default for Limits {
     fn default() -> Self {
         Limits {
-            max_operations: 20_000_000_000,
+            max_operations: DEFAULT_MAX_OPERATIONS,
             max_call_levels: 64,
             max_string_size: 1 << 20,
             max_array_size: 10_000_000,
         }
     }
 }
+
+/// Default of [`Limits::max_operations`]: 2×10⁷ Rhai operations between two engine
+/// steps, about one second of a tight script loop (docs/scripting.md, "Sandbox");
+/// `compaction.rhai` on 30 discs needs under 2000 between two steps.
+pub const DEFAULT_MAX_OPERATIONS: u64 = 20_000_000;
 
 /// How to run a script.
 #[derive(Clone, Debug)]
@@ -131,6 +145,8 @@ pub(crate) struct Params {
     pub sets: Vec<(String, String)>,
     /// Resolved values in first-use order.
     pub resolved: Vec<(String, String)>,
+    /// The defaults as the script gave them, in first-use order (for `--params`).
+    pub defaults: Vec<(String, rhai::Dynamic)>,
 }
 
 /// One scene of a script and what belongs to it alone: its observers, wall closures,
@@ -230,6 +246,13 @@ pub(crate) struct Shared {
     /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
     /// checkpoint is written) instead of stopping script code at once.
     pub defer_interrupt: Arc<AtomicBool>,
+    /// Script operations since the engine last advanced (see [`Limits::max_operations`]).
+    pub ops: Rc<Cell<u64>>,
+    /// Where each closure of the script starts, by its function name (error messages).
+    pub closures: std::collections::HashMap<String, Position>,
+    /// `--params`: the script's top-level code runs to its first `scene(…)`,
+    /// `packing(…)` or `plot(…)` to evaluate computed defaults, printing nothing.
+    pub params_only: bool,
 }
 
 /// Checkpoint schedule and resume state of a run (see [`crate::checkpoint`]).
@@ -270,6 +293,7 @@ impl Shared {
             params: Params {
                 sets: opts.sets.clone(),
                 resolved: Vec::new(),
+                defaults: Vec::new(),
             },
             opts,
             out_dir,
@@ -282,7 +306,16 @@ impl Shared {
             running: false,
             ckpt: Ckpt::default(),
             defer_interrupt: Arc::new(AtomicBool::new(false)),
+            ops: Rc::new(Cell::new(0)),
+            closures: Default::default(),
+            params_only: false,
         }
+    }
+
+    /// The engine advanced (a step was completed, or `run_until` returned to the
+    /// script): the operation count of the sandbox restarts.
+    pub fn engine_advanced(&self) {
+        self.ops.set(0);
     }
 
     /// The scene built last (the one that runs).
@@ -308,18 +341,29 @@ impl Shared {
     }
 
     /// Records the end of the run in run.ron: status, wall time, peak memory and, per
-    /// scene, the steps made and the time spent in each stage.
-    fn finish(&mut self, status: crate::io::run_info::RunStatus) {
+    /// scene, the steps made and the time spent in each stage. Every scene's history is
+    /// flushed first; the first write that fails is returned (the later ones are still
+    /// tried).
+    fn finish(&mut self, status: crate::io::run_info::RunStatus) -> crate::Result<()> {
         let wall = self.started.elapsed().as_secs_f64();
+        let mut first_err = None;
         for st in self.scenes.iter_mut() {
             if let Some(o) = st.output.as_mut() {
-                let _ = o.flush();
+                if let Err(e) = o.flush() {
+                    first_err.get_or_insert(e);
+                }
             }
         }
         let Some(info) = self.run_info.as_mut() else {
-            return;
+            return first_err.map_or(Ok(()), Err);
         };
-        info.status = status;
+        // A run whose last rows could not be written did not finish.
+        info.status = match (&first_err, status) {
+            (Some(e), crate::io::run_info::RunStatus::Finished) => {
+                crate::io::run_info::RunStatus::Failed(format!("writing the output failed: {e}"))
+            }
+            (_, s) => s,
+        };
         info.wall_time_s = wall;
         info.peak_memory_bytes = crate::io::run_info::peak_memory_bytes();
         for st in self.scenes.iter().filter(|s| s.ran) {
@@ -336,32 +380,45 @@ impl Shared {
                 info.plan.details.extend(times);
             }
         }
-        let _ = info.write(&self.out_dir);
+        if let Err(e) = info.write(&self.out_dir) {
+            first_err.get_or_insert(e);
+        }
+        first_err.map_or(Ok(()), Err)
     }
 }
 
 pub(crate) type SharedRef = Rc<RefCell<Shared>>;
 
-/// Names used as `param("NAME", …)` with a literal name in the script text.
-pub fn declared_params(text: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = text;
-    while let Some(i) = rest.find("param(") {
-        rest = &rest[i + 6..];
-        let t = rest.trim_start();
-        if let Some(stripped) = t.strip_prefix('"') {
-            if let Some(end) = stripped.find('"') {
-                let name = stripped[..end].to_string();
-                if !out.contains(&name) {
-                    out.push(name);
-                }
-            }
-        }
+/// The result of writing a running scene's output. An I/O error there (a full disk, a
+/// quota, a failing device) fails the run, exit status 1, as a failed step does: it is
+/// not the script's fault, and what was written before stays readable. On a full disk
+/// the message says how to continue once there is space, when a checkpoint exists.
+/// Any other error is a script error.
+pub(crate) fn output_result<T>(b: &mut Shared, r: crate::Result<T>) -> maps::RResult<T> {
+    let e = match r {
+        Ok(v) => return Ok(v),
+        Err(e @ crate::Error::Io { .. }) => e,
+        Err(e) => return maps::engine_result(Err(e)),
+    };
+    let msg = output_failure(&b.out_dir, &e);
+    if b.failure.is_none() {
+        b.failure = Some(ScriptError::Run(msg.clone()));
     }
-    out
+    maps::err(msg)
 }
 
-/// Default output directory: `out/<script stem>/`.
+/// The message of a failed output write `e` of the run in `out_dir`.
+fn output_failure(out_dir: &Path, e: &crate::Error) -> String {
+    let mut msg = format!("writing the output failed: {e}");
+    if e.is_storage_full() && checkpoint::latest_path(out_dir).is_file() {
+        msg += &format!(
+            "; once there is space, continue from the last checkpoint with `mpmcd --resume {}`",
+            out_dir.display()
+        );
+    }
+    msg
+}
+
 /// How the command line writes a script's `print`/`debug` lines: it runs the closure it
 /// is given with its progress bar cleared (so the lines never land inside the bar).
 type LineGuard = Box<dyn Fn(&mut dyn FnMut()) + Send + Sync>;
@@ -383,6 +440,7 @@ fn with_terminal_lines(mut write: impl FnMut()) {
 /// The copy of the script in the output directory.
 pub const SCRIPT_COPY: &str = "script.rhai";
 
+/// Default output directory: `out/<script stem>/`.
 pub fn default_out_dir(script: &Path) -> PathBuf {
     let stem = script
         .file_stem()
@@ -403,7 +461,9 @@ pub(crate) const INTERRUPTED: &str = "mpmcd-interrupted";
 /// Builds the sandboxed engine with the mpmcd API registered.
 pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     let mut engine = Engine::new();
-    engine.set_max_operations(limits.max_operations);
+    // Operations are counted by `on_progress` below, between engine advances, not by
+    // Rhai over the whole evaluation.
+    engine.set_max_operations(0);
     engine.set_max_call_levels(limits.max_call_levels);
     engine.set_max_string_size(limits.max_string_size);
     engine.set_max_array_size(limits.max_array_size);
@@ -412,25 +472,32 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     // No file access from scripts: no module imports, no eval of generated code.
     engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
     engine.disable_symbol("eval");
-    // Rhai counts operations per call of a callback; this counter is for the whole run
-    // (callbacks included). Ctrl-C also stops script code outside `run_until`.
+    // One count of operations, callbacks included, since the engine last advanced
+    // (`Shared::engine_advanced`). Ctrl-C also stops script code outside `run_until`.
     let flag = shared.borrow().interrupt.clone();
     let defer = shared.borrow().defer_interrupt.clone();
-    let ops = std::sync::atomic::AtomicU64::new(0);
+    let ops = shared.borrow().ops.clone();
     let max_ops = limits.max_operations;
     engine.on_progress(move |_| {
         use std::sync::atomic::Ordering::Relaxed;
         if flag.load(Relaxed) && !defer.load(Relaxed) {
             return Some(rhai::Dynamic::from(INTERRUPTED.to_string()));
         }
-        if max_ops > 0 && ops.fetch_add(1, Relaxed) >= max_ops {
+        let n = ops.get() + 1;
+        ops.set(n);
+        if max_ops > 0 && n > max_ops {
             return Some(rhai::Dynamic::from(errors::OPERATIONS.to_string()));
         }
         None
     });
-    // `print` and `debug` must not panic when stdout or stderr is closed (`| head`).
-    engine.on_print(|s| {
+    // `print` and `debug` must not panic when stdout or stderr is closed (`| head`);
+    // `--params` prints nothing of the script's.
+    let quiet = shared.borrow().params_only;
+    engine.on_print(move |s| {
         use std::io::Write;
+        if quiet {
+            return;
+        }
         with_terminal_lines(|| {
             let _ = writeln!(std::io::stdout(), "{s}");
         });
@@ -438,6 +505,9 @@ pub(crate) fn build_engine(shared: &SharedRef, limits: &Limits) -> Engine {
     let file = shared.borrow().opts.script.display().to_string();
     engine.on_debug(move |s, _, pos| {
         use std::io::Write;
+        if quiet {
+            return;
+        }
         with_terminal_lines(|| {
             let _ = writeln!(std::io::stderr(), "{file}:{pos:?}: {s}");
         });
@@ -503,22 +573,6 @@ fn run_with(
     let text = std::fs::read_to_string(&opts.script).map_err(|e| {
         ScriptError::Usage(format!("cannot read script {}: {e}", opts.script.display()))
     })?;
-    let declared = declared_params(&text);
-    for (k, _) in &opts.sets {
-        if !declared.contains(k) {
-            let hint = maps::suggestion(k, declared.iter().map(|s| s.as_str()))
-                .map(|s| format!(" (did you mean `{s}`?)"))
-                .unwrap_or_default();
-            return Err(ScriptError::Usage(format!(
-                "unknown --set name `{k}`{hint}; the script's parameters are: {}",
-                if declared.is_empty() {
-                    "(none)".to_string()
-                } else {
-                    declared.join(", ")
-                }
-            )));
-        }
-    }
     let out_dir = opts
         .out
         .clone()
@@ -539,13 +593,33 @@ fn run_with(
         b.root_ready = resume.is_some();
         b.ckpt.resume = resume;
     }
-    let engine = build_engine(&shared, &limits);
+    let mut engine = build_engine(&shared, &limits);
+    // The script as written (its parameters, its closures), then as it runs.
+    let tree = params::syntax_tree(&mut engine, &text);
     let fmt = |e: &EvalAltResult| {
         errors::format_error(&opts.script, e, Some(&engine), &limits, Some(&text))
     };
+    let tree = tree.map_err(|e| ScriptError::Script(fmt(&e.into())))?;
     let ast = engine
         .compile(&text)
         .map_err(|e| ScriptError::Script(fmt(&e.into())))?;
+    shared.borrow_mut().closures = errors::closure_positions(&tree);
+    let declared = params::declared(&tree);
+    for (k, _) in &opts.sets {
+        if !declared.contains(k) {
+            let hint = maps::suggestion(k, declared.iter().map(|s| s.as_str()))
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            return Err(ScriptError::Usage(format!(
+                "unknown --set name `{k}`{hint}; the script's parameters are: {}",
+                if declared.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    declared.join(", ")
+                }
+            )));
+        }
+    }
     // A panic is a bug in mpmcd, not in the script: it ends the run as a failure (the
     // panic hook has printed where), and what was written stays valid.
     let result =
@@ -576,7 +650,7 @@ fn run_with(
             // A run failure the script caught with try/catch still fails the run.
             if let Some(f) = sh.failure.take() {
                 let status = crate::io::run_info::RunStatus::Failed(f.message().to_string());
-                sh.finish(status);
+                let _ = sh.finish(status);
                 return Err(f);
             }
             if let Some(r) = sh.ckpt.resume.as_ref() {
@@ -586,12 +660,10 @@ fn run_with(
                     r.latest.run.run_until_index
                 )));
             }
-            for st in sh.scenes.iter_mut() {
-                if let Some(out) = st.output.as_mut() {
-                    out.flush().map_err(|e| ScriptError::Run(e.to_string()))?;
-                }
+            // The last rows and run.ron's status: a failure to write them fails the run.
+            if let Err(e) = sh.finish(crate::io::run_info::RunStatus::Finished) {
+                return Err(ScriptError::Run(output_failure(&sh.out_dir, &e)));
             }
-            sh.finish(crate::io::run_info::RunStatus::Finished);
             Ok(Outcome::Finished {
                 steps: sh.scenes.iter().map(|s| s.scene.step_count).sum(),
                 stages: total_stage_times(sh.scenes.iter().map(|s| &s.scene)),
@@ -618,11 +690,11 @@ fn run_with(
                     }
                     other => crate::io::run_info::RunStatus::Failed(other.message().to_string()),
                 };
-                sh.finish(status);
+                let _ = sh.finish(status);
                 return Err(f);
             }
             let msg = fmt(&e);
-            sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
+            let _ = sh.finish(crate::io::run_info::RunStatus::Failed(msg.clone()));
             Err(ScriptError::Script(msg))
         }
     }

@@ -393,3 +393,152 @@ fn resume_runs_the_copy_of_the_script() {
     assert!(e.contains("stop here"), "{e}");
     assert!(e.contains("script.rhai:"), "the copy ran: {e}");
 }
+
+/// `--params` lists every `param` call of the script: name, type, default (computed
+/// ones marked) and the comment on its line, and runs nothing: no output directory.
+#[test]
+fn params_lists_the_parameters_without_running() {
+    let o = mpmcd(&["scripts/compaction.rhai", "--params"]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = |name: &str| {
+        text.lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("no line for `{name}` in:\n{text}"))
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    assert_eq!(line("count"), "count integer 300");
+    assert_eq!(line("d_min"), "d_min float 0.002 smallest diameter (m)");
+    assert_eq!(
+        line("material"),
+        "material string \"elastic\" \"elastic\" | \"plastic\""
+    );
+    assert_eq!(line("E"), "E float 1e7 Young's modulus (Pa)");
+    assert_eq!(
+        line("force_chains"),
+        "force_chains bool false also write contacts.pvd and force_chains.pvd"
+    );
+    // dt's default is computed from the others (wall_step · ⟨d⟩ / cells / speed).
+    let dt = line("dt");
+    assert!(
+        dt.starts_with("dt float 2.31") && dt.ends_with("(computed)"),
+        "{dt}"
+    );
+
+    let (dir, path) = script(&format!(
+        "let n = param(\"n\", 3); // count\nprint(\"not printed\");\n{GOOD}"
+    ));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+        .current_dir(dir.path())
+        .arg(&path)
+        .arg("--params")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!text.contains("not printed"), "{text}");
+    for name in ["n", "E", "nu", "dt"] {
+        assert!(
+            text.lines()
+                .any(|l| l.split_whitespace().next() == Some(name)),
+            "{name}: {text}"
+        );
+    }
+    let entries: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        entries,
+        vec![std::ffi::OsString::from("case.rhai")],
+        "nothing written"
+    );
+    // --params takes no --set, --out or --plan.
+    let o = mpmcd(&["scripts/compaction.rhai", "--params", "--set", "count=3"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+/// `-o`, `-j` and `-q` are `--out`, `--threads` and `--quiet`; `--help` shows examples
+/// and the exit codes.
+#[test]
+fn short_options_and_help() {
+    let (dir, path) = script(GOOD);
+    let out = dir.path().join("short");
+    let o = mpmcd(&[
+        path.to_str().unwrap(),
+        "-q",
+        "-j",
+        "1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stdout.is_empty() && o.stderr.is_empty(), "quiet");
+    assert_eq!(mpmcd::io::RunInfo::read(&out).unwrap().threads, 1);
+
+    let o = mpmcd(&["--help"]);
+    assert!(o.status.success());
+    let help = String::from_utf8_lossy(&o.stdout);
+    for piece in [
+        "-o, --out <DIR>",
+        "-j, --threads <N>",
+        "-q, --quiet",
+        "--params",
+        "Examples:",
+        "--set count=30",
+        "--resume out/compaction",
+        "--plan",
+        "Exit status:",
+        "0    done",
+        "1    the run failed",
+        "2    bad usage or script error",
+        "130  interrupted",
+    ] {
+        assert!(help.contains(piece), "missing `{piece}` in:\n{help}");
+    }
+}
+
+/// Without `--threads`, `RAYON_NUM_THREADS` sets the worker threads (recorded as
+/// `threads` in run.json); `--threads` wins; a value that is not a positive integer is
+/// a usage error that names the variable.
+#[test]
+fn rayon_num_threads_is_honoured() {
+    let (dir, path) = script(GOOD);
+    let run_with = |env: &str, extra: &[&str], name: &str| {
+        let out = dir.path().join(name);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_mpmcd"))
+            .env("RAYON_NUM_THREADS", env)
+            .arg(&path)
+            .args(["-q", "-o"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        (o, out)
+    };
+    let threads = |out: &Path| -> u64 {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        json["threads"].as_u64().unwrap()
+    };
+    let (o, out) = run_with("3", &[], "env3");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(threads(&out), 3);
+    let (o, out) = run_with("3", &["-j", "2"], "cli2");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(threads(&out), 2);
+    for bad in ["abc", "0", "-1", "2.5"] {
+        let (o, out) = run_with(bad, &[], &format!("bad{bad}"));
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {e}");
+        assert!(
+            e.contains(&format!("RAYON_NUM_THREADS=\"{bad}\"")) && e.contains("positive integer"),
+            "{bad}: {e}"
+        );
+        assert!(!out.exists());
+    }
+    let (o, _) = run_with("abc", &["--threads", "1"], "cli1");
+    assert!(o.status.success(), "--threads wins: {}", stderr(&o));
+}
