@@ -9,10 +9,9 @@ use std::path::Path;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::atomic::{commit_temp, sync_file, temp_path_for};
-use super::plot::{clip, fmt_tick, plot_err, register_font, Axis};
+use super::plot::{clip, fmt_tick, plot_err, write_png, Axis};
 use super::vtk::{OutlineFrame, WallFrame};
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Image size in pixels (width, height).
 pub const PACKING_PLOT_SIZE: (u32, u32) = (1000, 900);
@@ -112,8 +111,8 @@ fn colour(t: f64) -> RGBColor {
 /// Draws the packing `outlines` (each body's polygon filled by its `mean_von_mises`,
 /// Pa, shown in MPa) with the `walls` into the PNG `path`, atomically.
 ///
-/// Errors (never panics): [`Error::Format`] when no body has a drawable outline or
-/// drawing fails, [`Error::Io`] when the directory is missing or unwritable.
+/// Errors (never panics): [`Error::Format`](crate::error::Error::Format) when no body has a drawable outline or
+/// drawing fails, [`Error::Io`](crate::error::Error::Io) when the directory is missing or unwritable.
 pub fn packing_plot(
     path: impl AsRef<Path>,
     title: &str,
@@ -131,27 +130,9 @@ pub fn packing_plot(
             ),
         ));
     };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(
-            path,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "directory does not exist"),
-        ));
-    }
-    register_font().map_err(|e| plot_err(path, e))?;
-    let tmp = temp_path_for(path, Some("png"));
-    let drawn = {
-        let root = BitMapBackend::new(&tmp, PACKING_PLOT_SIZE).into_drawing_area();
-        render(&root, path, title, &layout, outlines, walls)
-    };
-    if let Err(e) = drawn.and_then(|()| sync_file(&tmp)) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    commit_temp(&tmp, path)
+    write_png(path, PACKING_PLOT_SIZE, |root| {
+        render(root, path, title, &layout, outlines, walls)
+    })
 }
 
 fn render(
@@ -279,6 +260,7 @@ fn title_offset(title: &str) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::Error;
 
     /// Two unit squares side by side (m), the left one unstressed, the right one at
     /// 2 MPa, between a floor and a left wall.

@@ -548,6 +548,19 @@ pub fn line_plot(
     let y = make_axis("y", axes.log_y, axes.y_range, &ys)?;
     let geoms: Vec<Geometry> = series.iter().map(|s| geometry(s, &x, &y)).collect();
 
+    write_png(path, PLOT_SIZE, |root| {
+        render(root, path, title, x_label, y_label, series, &geoms, x, y)
+    })
+}
+
+/// Draws a PNG of `size` pixels with `draw` and writes it to `path` whole (a temporary
+/// file, synced, then renamed): the directory must exist, the embedded font is
+/// registered first, and a failed drawing leaves no file behind.
+pub(crate) fn write_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -561,8 +574,8 @@ pub fn line_plot(
     register_font().map_err(|e| plot_err(path, e))?;
     let tmp = temp_path_for(path, Some("png"));
     let drawn = {
-        let root = BitMapBackend::new(&tmp, PLOT_SIZE).into_drawing_area();
-        render(&root, path, title, x_label, y_label, series, &geoms, x, y)
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        draw(&root)
     };
     if let Err(e) = drawn.and_then(|()| sync_file(&tmp)) {
         let _ = std::fs::remove_file(&tmp);
