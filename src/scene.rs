@@ -445,7 +445,9 @@ impl Scene {
         if let Some((id, d)) = smallest {
             if d / cell < MIN_CELLS_ACROSS {
                 w.push(format!(
-                    "body {id} is {:.1} cells across (diameter {d:e} m, cell {cell:e} m):                      below {MIN_CELLS_ACROSS} cells its stiffness and contacts are not                      resolved; use cell ≤ {:e} m",
+                    "body {id} is {:.1} cells across (diameter {d:e} m, cell {cell:e} m): \
+                     below {MIN_CELLS_ACROSS} cells its stiffness and contacts are not \
+                     resolved; use cell ≤ {:e} m",
                     d / cell,
                     d / MIN_CELLS_ACROSS
                 ));
@@ -466,7 +468,9 @@ impl Scene {
         let dt = self.settings.dt;
         if v * dt > MAX_CELLS_PER_STEP * cell {
             w.push(format!(
-                "at {v:e} m/s (fastest {}) a step of dt = {dt:e} s moves {:.2} cells;                  contact and transfer follow at most {MAX_CELLS_PER_STEP} cell per step:                  use dt ≤ {:e} s",
+                "at {v:e} m/s (fastest {}) a step of dt = {dt:e} s moves {:.2} cells; \
+                 contact and transfer follow at most {MAX_CELLS_PER_STEP} cell per step: \
+                 use dt ≤ {:e} s",
                 if v_walls >= v_points { "wall" } else { "point" },
                 v * dt / cell,
                 MAX_CELLS_PER_STEP * cell / v

@@ -488,6 +488,8 @@ fn case4_size_ratio_ten_and_a_disc_two_cells_across() {
             .any(|w| w.contains("body 1") && w.contains("cells across")),
         "the 2-cell disc is reported as under-resolved: {warnings:?}"
     );
+    // A warning is one sentence: no run of spaces from a lost line continuation.
+    assert!(warnings.iter().all(|w| !w.contains("  ")), "{warnings:?}");
     // No external work: E(t) ≤ E(0). Slack 1e-6 of E(0): round-off of the energy sums
     // (the scheme itself conserves or dissipates).
     let e0 = energy(&s);
@@ -880,4 +882,6 @@ fn scene_check_warns_about_fast_motion_only_when_it_matters() {
     s.walls[top].velocity = Vec2::new(0.0, -20.0);
     let w = s.check();
     assert!(w.iter().any(|m| m.contains("4.00 cells")), "{w:?}");
+    // A warning is one sentence: no run of spaces from a lost line continuation.
+    assert!(w.iter().all(|m| !m.contains("  ")), "{w:?}");
 }
