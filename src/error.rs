@@ -62,6 +62,18 @@ pub enum Error {
         point: usize,
         volume: f64,
     },
+    /// A material point moved more than [`crate::scene::MAX_CELLS_PER_STEP`] cells in one
+    /// step: the step is linearised on the grid and on the contact geometry of its start,
+    /// so such a step is retried with a smaller dt (unjammed grains under slow loading at
+    /// long steps have almost no inertia to hold them and can jump many cells).
+    #[error("step {step}: point {point} of body {body} moved {cells:.2} cells in one step (at most {limit} allowed)")]
+    MovedTooFar {
+        step: u64,
+        body: usize,
+        point: usize,
+        cells: f64,
+        limit: f64,
+    },
     /// A step failed and halving the time step down to its floor did not help; the scene
     /// is left at the state before the step (the last good state).
     #[error("step {step} at t = {time:e} s could not be completed with dt = {dt:e} s after {retries} retries (dt_min = {dt_min:e} s): {reason}")]
@@ -106,15 +118,18 @@ impl Error {
     }
 
     /// A short name of a step failure's cause, for the count of retried steps by cause:
-    /// `"NLGS not converged"`, `"Newton not converged"`, `"non-finite value"`, `"point
-    /// volume <= 0"`, `"factorisation failed"`; `None` for other errors (those that are
-    /// not [step failures](Self::is_step_failure): one list of the variants for both).
+    /// `"contact solver \"auto\" not converged"` (the method's script name), `"Newton not
+    /// converged"`, `"non-finite value"`, `"point volume <= 0"`, `"factorisation
+    /// failed"`, `"point moved more than a cell"`; `None` for other errors (those that
+    /// are not [step failures](Self::is_step_failure): one list of the variants for
+    /// both).
     pub fn step_failure_cause(&self) -> Option<String> {
         match self {
             Error::NotConverged { solver, .. } => Some(format!("{solver} not converged")),
             Error::NonFinite { .. } => Some("non-finite value".into()),
             Error::NonPositiveVolume { .. } => Some("point volume <= 0".into()),
             Error::Factorization { .. } => Some("factorisation failed".into()),
+            Error::MovedTooFar { .. } => Some("point moved more than a cell".into()),
             _ => None,
         }
     }

@@ -1,6 +1,7 @@
-//! Guards at the stage boundaries of a step: a NaN or infinity, or a point volume ≤ 0,
-//! is an error that names the step, stage, body and point or node; the step driver then
-//! retries the step with a smaller dt.
+//! Guards at the stage boundaries of a step: a NaN or infinity, a point volume ≤ 0, or a
+//! point that moved more than [`MAX_CELLS_PER_STEP`] cells, is an error that names the
+//! step, stage, body and point or node; the step driver then retries the step with a
+//! smaller dt.
 
 use super::counters::Stage;
 use crate::body::Body;
@@ -8,6 +9,7 @@ use crate::contact::Contact;
 use crate::error::{Error, Result};
 use crate::math::Vec2;
 use crate::mpm::BodySolver;
+use crate::scene::MAX_CELLS_PER_STEP;
 
 #[inline]
 fn finite(v: &Vec2) -> bool {
@@ -149,4 +151,40 @@ pub(super) fn points_finite(bodies: &[Body], step: u64) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// After an attempt: no material point moved more than [`MAX_CELLS_PER_STEP`] cells of
+/// `cell` (m) from its position in `before` (the bodies at the start of the step).
+pub(super) fn points_within_a_cell(
+    bodies: &[Body],
+    before: &[Body],
+    cell: f64,
+    step: u64,
+) -> Result<()> {
+    let limit = MAX_CELLS_PER_STEP * cell;
+    let mut worst: Option<(usize, usize, f64)> = None;
+    for (bi, (b, b0)) in bodies.iter().zip(before).enumerate() {
+        for (pi, (x, x0)) in b
+            .points
+            .position
+            .iter()
+            .zip(&b0.points.position)
+            .enumerate()
+        {
+            let d = (x - x0).norm();
+            if d > limit && worst.is_none_or(|(_, _, w)| d > w) {
+                worst = Some((bi, pi, d));
+            }
+        }
+    }
+    match worst {
+        Some((body, point, d)) => Err(Error::MovedTooFar {
+            step,
+            body,
+            point,
+            cells: d / cell,
+            limit: MAX_CELLS_PER_STEP,
+        }),
+        None => Ok(()),
+    }
 }

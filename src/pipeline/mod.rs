@@ -101,10 +101,16 @@ impl Scene {
         let mut retries = 0usize;
         loop {
             let reason = match self.attempt(dt) {
-                Ok((r, c)) if r.contact.converged || dt <= floor => return Ok((r, c, dt, retries)),
+                Ok((r, c)) if dt <= floor => return Ok((r, c, dt, retries)),
+                Ok((r, c)) if r.contact.converged => {
+                    match guards::points_within_a_cell(&self.bodies, &saved, self.grid.cell, step) {
+                        Ok(()) => return Ok((r, c, dt, retries)),
+                        Err(e) => e,
+                    }
+                }
                 Ok((r, _)) => Error::NotConverged {
                     step,
-                    solver: "NLGS".into(),
+                    solver: format!("contact solver \"{}\"", self.settings.contact.solver.name()),
                     iterations: r.contact.iterations,
                     residual: r.contact.residual,
                     tolerance: self.settings.contact.tolerance,

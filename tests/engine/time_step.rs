@@ -209,6 +209,64 @@ fn slow_compaction_at_a_long_step_matches_a_short_one() {
     }
 }
 
+/// A very slow wall at the script's default step: 6 discs (12 cells) compacted to
+/// Φ = 0.93 at 0.02 m/s, the wall moving 0.2 cells per step (1950× the explicit limit),
+/// and at a 10× smaller step. Before jamming, a loose grain has almost no inertia at such
+/// steps and can jump many cells in one step (13 cells measured), past the contact
+/// geometry the step is linearised on; the step guard retries such steps with a smaller
+/// dt (`Error::MovedTooFar`). Without it the long step unjammed the packing and σ(0.92)
+/// fell to a third (0.38 against 1.08 MPa). σ at Φ = 0.88 and 0.92 must agree within 5%
+/// (the bound; measured 2.8 / 2.2%). The retried steps and the regrowth of dt
+/// cost steps: the long step takes 5.3× the steps its dt implies (279 against 53), but it
+/// must stay at least 1.5× cheaper in steps than the short one (measured 1.9×: 279
+/// against 521), or the guard has made the long step pointless.
+#[test]
+fn very_slow_compaction_at_the_default_step_matches_a_short_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = [
+        "count=6".to_string(),
+        "speed=0.02".into(),
+        "phi_max=0.93".into(),
+        "vtk_every=1.0".into(),
+    ];
+    let fractions = [0.88, 0.92];
+    let mut out = Vec::new();
+    let mut counts: Vec<f64> = Vec::new();
+    for (k, ws) in [0.2, 0.02].iter().enumerate() {
+        let mut sets = base.to_vec();
+        sets.push(format!("wall_step={ws}"));
+        let h = run("compaction.rhai", &dir.path().join(format!("v{k}")), &sets);
+        let (phi, sig, dt) = (
+            col(&h, "packing_fraction"),
+            col(&h, "stress"),
+            col(&h, "dt"),
+        );
+        let steps = *col(&h, "step").last().unwrap();
+        let ideal = *col(&h, "time").last().unwrap() / dt[0];
+        let s = fractions.map(|f| at(phi, sig, f));
+        eprintln!("wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ at Φ = {fractions:?}: {s:?} Pa");
+        out.push(s);
+        counts.push(steps);
+    }
+    assert!(
+        1.5 * counts[0] <= counts[1],
+        "the long step took {} steps, the short one {}",
+        counts[0],
+        counts[1]
+    );
+    for j in 0..fractions.len() {
+        let rel = (out[0][j] - out[1][j]).abs() / out[1][j];
+        assert!(
+            rel <= 0.05,
+            "σ(Φ = {}) differs by {:.1}% (long {:?}, short {:?})",
+            fractions[j],
+            100.0 * rel,
+            out[0],
+            out[1]
+        );
+    }
+}
+
 /// Reads a CSV of docs/reference (the independent FEM of studies/fem) into columns.
 fn reference(file: &str) -> Vec<(String, Vec<f64>)> {
     let path = format!("{}/docs/reference/{file}", env!("CARGO_MANIFEST_DIR"));
