@@ -157,6 +157,48 @@ fn disc_stack_comes_to_rest() {
     assert!(worst <= 0.005, "bottom force off the weight by {worst:.4}");
 }
 
+/// The compaction script run with `base` at the default step (`wall_step` 0.2 cells) and
+/// at a 10× smaller one (0.02), in `dir`: for each, σ (Pa) at `fractions` of Φ, the steps
+/// taken and the steps the full dt implies.
+fn long_and_short_step(
+    dir: &std::path::Path,
+    base: &[String],
+    fractions: &[f64],
+) -> Vec<(Vec<f64>, f64, f64)> {
+    [0.2, 0.02]
+        .iter()
+        .enumerate()
+        .map(|(k, ws)| {
+            let mut sets = base.to_vec();
+            sets.push(format!("wall_step={ws}"));
+            let h = run("compaction.rhai", &dir.join(format!("c{k}")), &sets);
+            let (phi, sig, dt) = (
+                col(&h, "packing_fraction"),
+                col(&h, "stress"),
+                col(&h, "dt"),
+            );
+            let steps = *col(&h, "step").last().unwrap();
+            let ideal = *col(&h, "time").last().unwrap() / dt[0];
+            let s: Vec<f64> = fractions.iter().map(|&f| at(phi, sig, f)).collect();
+            eprintln!("wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ at Φ = {fractions:?}: {s:?} Pa");
+            (s, steps, ideal)
+        })
+        .collect()
+}
+
+/// σ of the long and the short step within 5% of each other at every fraction.
+fn assert_within_5_percent(fractions: &[f64], long: &[f64], short: &[f64]) {
+    for j in 0..fractions.len() {
+        let rel = (long[j] - short[j]).abs() / short[j];
+        assert!(
+            rel <= 0.05,
+            "σ(Φ = {}) differs by {:.1}% (long {long:?}, short {short:?})",
+            fractions[j],
+            100.0 * rel,
+        );
+    }
+}
+
 /// A slow wall at a long step: 30 discs (8 cells across the mean diameter) compacted to
 /// Φ = 0.93 at 0.2 m/s with the script's default step (the wall moves 0.2 cells per
 /// step, 156× the explicit limit) and at a 10× smaller one. σ at Φ = 0.88, 0.90 and 0.92
@@ -176,37 +218,14 @@ fn slow_compaction_at_a_long_step_matches_a_short_one() {
         "vtk_every=1.0".into(),
     ];
     let fractions = [0.88, 0.90, 0.92];
-    let mut out = Vec::new();
-    for (k, ws) in [0.2, 0.02].iter().enumerate() {
-        let mut sets = base.to_vec();
-        sets.push(format!("wall_step={ws}"));
-        let h = run("compaction.rhai", &dir.path().join(format!("c{k}")), &sets);
-        let (phi, sig, dt) = (
-            col(&h, "packing_fraction"),
-            col(&h, "stress"),
-            col(&h, "dt"),
-        );
-        let steps = *col(&h, "step").last().unwrap();
-        let ideal = *col(&h, "time").last().unwrap() / dt[0];
-        let s = fractions.map(|f| at(phi, sig, f));
-        eprintln!("wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ at Φ = {fractions:?}: {s:?} Pa");
+    let runs = long_and_short_step(dir.path(), &base, &fractions);
+    for (_, steps, ideal) in &runs {
         assert!(
-            steps <= 2.5 * ideal + 5.0,
+            *steps <= 2.5 * ideal + 5.0,
             "{steps} steps: too many retried"
         );
-        out.push(s);
     }
-    for j in 0..fractions.len() {
-        let rel = (out[0][j] - out[1][j]).abs() / out[1][j];
-        assert!(
-            rel <= 0.05,
-            "σ(Φ = {}) differs by {:.1}% (long {:?}, short {:?})",
-            fractions[j],
-            100.0 * rel,
-            out[0],
-            out[1]
-        );
-    }
+    assert_within_5_percent(&fractions, &runs[0].0, &runs[1].0);
 }
 
 /// A very slow wall at the script's default step: 6 discs (12 cells) compacted to
@@ -230,41 +249,13 @@ fn very_slow_compaction_at_the_default_step_matches_a_short_one() {
         "vtk_every=1.0".into(),
     ];
     let fractions = [0.88, 0.92];
-    let mut out = Vec::new();
-    let mut counts: Vec<f64> = Vec::new();
-    for (k, ws) in [0.2, 0.02].iter().enumerate() {
-        let mut sets = base.to_vec();
-        sets.push(format!("wall_step={ws}"));
-        let h = run("compaction.rhai", &dir.path().join(format!("v{k}")), &sets);
-        let (phi, sig, dt) = (
-            col(&h, "packing_fraction"),
-            col(&h, "stress"),
-            col(&h, "dt"),
-        );
-        let steps = *col(&h, "step").last().unwrap();
-        let ideal = *col(&h, "time").last().unwrap() / dt[0];
-        let s = fractions.map(|f| at(phi, sig, f));
-        eprintln!("wall_step {ws}: {steps} steps ({ideal:.0} at the full step), σ at Φ = {fractions:?}: {s:?} Pa");
-        out.push(s);
-        counts.push(steps);
-    }
+    let runs = long_and_short_step(dir.path(), &base, &fractions);
+    let (long, short) = (runs[0].1, runs[1].1);
     assert!(
-        1.5 * counts[0] <= counts[1],
-        "the long step took {} steps, the short one {}",
-        counts[0],
-        counts[1]
+        1.5 * long <= short,
+        "the long step took {long} steps, the short one {short}"
     );
-    for j in 0..fractions.len() {
-        let rel = (out[0][j] - out[1][j]).abs() / out[1][j];
-        assert!(
-            rel <= 0.05,
-            "σ(Φ = {}) differs by {:.1}% (long {:?}, short {:?})",
-            fractions[j],
-            100.0 * rel,
-            out[0],
-            out[1]
-        );
-    }
+    assert_within_5_percent(&fractions, &runs[0].0, &runs[1].0);
 }
 
 /// Reads a CSV of docs/reference (the independent FEM of studies/fem) into columns.
