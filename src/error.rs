@@ -62,9 +62,9 @@ pub enum Error {
         point: usize,
         volume: f64,
     },
-    /// A material point moved more than [`crate::scene::MAX_CELLS_PER_STEP`] cells in one
-    /// step: the step is linearised on the grid and on the contact geometry of its start,
-    /// so such a step is retried with a smaller dt (unjammed grains under slow loading at
+    /// A material point of a scene with walls or body contacts moved more than
+    /// [`crate::scene::MAX_CELLS_PER_STEP`] cells in one step: the step is linearised on
+    /// the contact geometry of its start, so such a step is retried with a smaller dt (unjammed grains under slow loading at
     /// long steps have almost no inertia to hold them and can jump many cells).
     #[error("step {step}: point {point} of body {body} moved {cells:.2} cells in one step (at most {limit} allowed)")]
     MovedTooFar {

@@ -103,9 +103,14 @@ impl Scene {
             let reason = match self.attempt(dt) {
                 Ok((r, c)) if dt <= floor => return Ok((r, c, dt, retries)),
                 Ok((r, c)) if r.contact.converged => {
-                    match guards::points_within_a_cell(&self.bodies, &saved, self.grid.cell, step) {
-                        Ok(()) => return Ok((r, c, dt, retries)),
-                        Err(e) => e,
+                    // The guard protects the contact geometry the step is linearised on; a
+                    // scene without contact partners moves exactly at any speed.
+                    let plan = self.plan();
+                    let guarded = plan.walls || plan.body_contact;
+                    let cell = self.grid.cell;
+                    match guards::points_within_a_cell(&self.bodies, &saved, cell, step) {
+                        Err(e) if guarded => e,
+                        _ => return Ok((r, c, dt, retries)),
                     }
                 }
                 Ok((r, _)) => Error::NotConverged {
