@@ -14,15 +14,13 @@
 //! call the step's own stage functions (`mpmcd::pipeline::stages`) in the order
 //! `Scene::step` does.
 
-use std::collections::HashMap;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use mpmcd::compaction_box::CompactionBox;
-use mpmcd::contact::Contact;
 use mpmcd::math::Vec2;
-use mpmcd::mpm::{BodySolver, StepParams};
-use mpmcd::pipeline::stages::{self, DetectionInput, Nodal};
+use mpmcd::mpm::StepParams;
+use mpmcd::pipeline::stages::{self, Nodal};
 use mpmcd::Scene;
 
 /// Discs in the packing.
@@ -40,53 +38,6 @@ fn packed_scene() -> Scene {
 
 fn params(s: &Scene) -> StepParams {
     s.step_params(s.settings.dt)
-}
-
-/// Everything a step has computed by the time it reaches the contact solve.
-struct Prepared {
-    solvers: Vec<BodySolver>,
-    v_free: Nodal<Vec2>,
-    contacts: Vec<Contact>,
-}
-
-/// The step's own stages up to the contact solve, on fresh solvers (one thread), in the
-/// order of `Scene::step`'s first Newton iteration.
-fn prepare(s: &Scene) -> Prepared {
-    let p = params(s);
-    let plan = s.plan();
-    let cell = s.grid.cell;
-    let gravity = if plan.gravity {
-        s.gravity
-    } else {
-        Vec2::zeros()
-    };
-    let mut solvers: Vec<BodySolver> = s.bodies.iter().map(|_| BodySolver::default()).collect();
-    stages::particle_to_grid(&mut solvers, &s.bodies, &s.materials, cell, gravity);
-    // Warm start from the impulses of the scene's last step, as the step keeps them.
-    let warm: HashMap<_, _> = s
-        .contacts
-        .iter()
-        .filter(|c| c.impulse[0] > 0.0)
-        .map(|c| (c.key(), c.impulse))
-        .collect();
-    let input = DetectionInput {
-        walls: if plan.walls { &s.walls } else { &[] },
-        body_contact: plan.body_contact,
-        friction: plan.friction,
-        body_friction: s.friction,
-        cell,
-        warm: &warm,
-    };
-    let contacts = stages::detect_contacts(&s.bodies, &solvers, &input, &p, &s.settings.contact);
-    let v: Nodal<Vec2> = solvers.iter().map(|sv| sv.v_n.clone()).collect();
-    let res = stages::material(&mut solvers, &s.bodies, &s.materials, &v, &p);
-    stages::factorize(&mut solvers, &s.bodies, &p, s.step_count).unwrap();
-    let v_free = stages::free_velocity(&solvers, &v, res);
-    Prepared {
-        solvers,
-        v_free,
-        contacts,
-    }
 }
 
 fn pool(n: usize) -> rayon::ThreadPool {
@@ -110,7 +61,7 @@ fn bench_stages(c: &mut Criterion) {
     } else {
         Vec2::zeros()
     };
-    let prep = prepare(&s);
+    let prep = s.contact_problem().expect("contact problem");
     let active = prep.contacts.iter().filter(|c| c.impulse[0] > 0.0).count();
     println!(
         "scene: {} discs, {} points, {} contacts ({} warm-started active); {}",
@@ -126,13 +77,13 @@ fn bench_stages(c: &mut Criterion) {
     g.warm_up_time(Duration::from_millis(500));
     g.measurement_time(Duration::from_secs(3));
 
-    let mut solvers = prepare(&s).solvers;
+    let mut solvers = s.contact_problem().expect("contact problem").solvers;
     g.bench_function("particle_to_grid", |b| {
         b.iter(|| stages::particle_to_grid(&mut solvers, &s.bodies, &s.materials, cell, gravity))
     });
 
     // The material stage, then the assembly half of the factorisation stage.
-    let mut solvers = prepare(&s).solvers;
+    let mut solvers = s.contact_problem().expect("contact problem").solvers;
     let v: Nodal<Vec2> = solvers.iter().map(|sv| sv.v_n.clone()).collect();
     g.bench_function("assembly", |b| {
         b.iter(|| {
@@ -144,8 +95,8 @@ fn bench_stages(c: &mut Criterion) {
         })
     });
 
-    // Assembled by prepare(): the factorisation of the same matrix, again and again.
-    let mut solvers = prepare(&s).solvers;
+    // Assembled by `contact_problem`: the factorisation of the same matrix, again and again.
+    let mut solvers = s.contact_problem().expect("contact problem").solvers;
     g.bench_function("factorisation", |b| {
         b.iter(|| {
             for (sv, body) in solvers.iter_mut().zip(&s.bodies) {
@@ -154,7 +105,7 @@ fn bench_stages(c: &mut Criterion) {
         })
     });
 
-    let dims = if s.plan().friction { 2 } else { 1 };
+    let dims = prep.dims;
     g.bench_function("delassus", |b| {
         b.iter_batched_ref(
             || prep.contacts.clone(),

@@ -14,10 +14,12 @@
 pub mod counters;
 mod guards;
 mod plan;
+mod probe;
 pub mod stages;
 
 pub use counters::{Counters, Stage, StepReport, StepTimes};
 pub use plan::Plan;
+pub use probe::ContactProblem;
 
 use std::time::Instant;
 
@@ -196,11 +198,7 @@ impl Scene {
         let p = self.step_params(dt);
         let cell = self.grid.cell;
         let step = self.step_count;
-        let gravity = if plan.gravity {
-            self.gravity
-        } else {
-            Vec2::zeros()
-        };
+        let gravity = self.gravity_of(&plan);
         timed!(self, Stage::ParticleToGrid, {
             stages::particle_to_grid(
                 &mut self.solvers,
@@ -213,14 +211,7 @@ impl Scene {
         guards::nodes_finite(&self.solvers, step)?;
         let mut contacts = Vec::new();
         if plan.walls || plan.body_contact {
-            let input = DetectionInput {
-                walls: if plan.walls { &self.walls } else { &[] },
-                body_contact: plan.body_contact,
-                friction: plan.friction,
-                body_friction: self.friction,
-                cell,
-                warm: &self.warm,
-            };
+            let input = self.detection_input(&plan);
             contacts = timed!(self, Stage::ContactDetection, {
                 stages::detect_contacts(
                     &self.bodies,
@@ -237,6 +228,29 @@ impl Scene {
         });
         guards::points_finite(&self.bodies, step)?;
         Ok((report, contacts))
+    }
+
+    /// The body force per unit mass of the step (m/s²): the scene's gravity when the plan
+    /// has it, else zero.
+    fn gravity_of(&self, plan: &Plan) -> Vec2 {
+        if plan.gravity {
+            self.gravity
+        } else {
+            Vec2::zeros()
+        }
+    }
+
+    /// What contact detection reads besides bodies and solvers: the walls when the plan
+    /// has them, body contacts and friction as planned, the warm-start impulses.
+    fn detection_input(&self, plan: &Plan) -> DetectionInput<'_> {
+        DetectionInput {
+            walls: if plan.walls { &self.walls } else { &[] },
+            body_contact: plan.body_contact,
+            friction: plan.friction,
+            body_friction: self.friction,
+            cell: self.grid.cell,
+            warm: &self.warm,
+        }
     }
 
     /// The Newton iterations of a step: material, convergence check, factorisation,

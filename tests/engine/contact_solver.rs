@@ -5,8 +5,6 @@
 //! computation of u = W r + u_free from the bodies' blocks; every bound is derived next to
 //! its assert from the tolerance and the data of the problem.
 
-use std::collections::HashMap;
-
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -19,8 +17,6 @@ use mpmcd::contact::{
 use mpmcd::generate::{mean_diameter, PackingSpec};
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
-use mpmcd::mpm::BodySolver;
-use mpmcd::pipeline::stages::{self, DetectionInput};
 use mpmcd::{Scene, SolverSettings};
 
 /// One contact problem: the contacts (u_free, bias, μ and the warm start), the bodies'
@@ -460,42 +456,16 @@ fn compaction(count: usize, cells: f64, speed: f64, friction: f64, solver: Conta
     b.scene
 }
 
-/// The contact problem of the scene's next step, built by the step's own stages (as
-/// `benches/stages.rs` does), warm-started like the step.
+/// The contact problem of the scene's next step, built by the step's own stages
+/// (`Scene::contact_problem`), warm-started like the step.
 fn next_problem(s: &Scene) -> Problem {
-    let p = s.step_params(s.current_dt);
-    let plan = s.plan();
-    let cell = s.grid.cell;
-    let mut solvers: Vec<BodySolver> = s.bodies.iter().map(|_| BodySolver::default()).collect();
-    stages::particle_to_grid(&mut solvers, &s.bodies, &s.materials, cell, Vec2::zeros());
-    let warm: HashMap<_, _> = s
-        .contacts
-        .iter()
-        .filter(|c| c.impulse[0] > 0.0)
-        .map(|c| (c.key(), c.impulse))
-        .collect();
-    let input = DetectionInput {
-        walls: &s.walls,
-        body_contact: plan.body_contact,
-        friction: plan.friction,
-        body_friction: s.friction,
-        cell,
-        warm: &warm,
-    };
-    let mut contacts =
-        stages::detect_contacts(&s.bodies, &solvers, &input, &p, &s.settings.contact);
-    let v: Vec<Vec<Vec2>> = solvers.iter().map(|sv| sv.v_n.clone()).collect();
-    let res = stages::material(&mut solvers, &s.bodies, &s.materials, &v, &p);
-    stages::factorize(&mut solvers, &s.bodies, &p, s.step_count).unwrap();
-    let v_free = stages::free_velocity(&solvers, &v, res);
-    let dims = if plan.friction { 2 } else { 1 };
-    let (ops, entries) = stages::delassus_operator(&mut contacts, &solvers, &v_free, dims);
+    let p = s.contact_problem().expect("contact problem");
     Problem {
-        contacts,
-        ops,
-        entries,
-        dims,
-        masses: Some(solvers.iter().map(|sv| sv.mass.iter().sum()).collect()),
+        masses: Some(p.solvers.iter().map(|sv| sv.mass.iter().sum()).collect()),
+        contacts: p.contacts,
+        ops: p.ops,
+        entries: p.entries,
+        dims: p.dims,
     }
 }
 
