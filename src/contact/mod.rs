@@ -21,6 +21,7 @@ pub mod law;
 pub mod mprgp;
 pub mod newton;
 pub mod nlgs;
+pub mod problem;
 pub mod solve;
 
 use crate::math::Vec2;

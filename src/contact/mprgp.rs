@@ -28,7 +28,7 @@
 //! [`super::nlgs`]. One MPRGP iteration costs one product with W, as one NLGS sweep costs
 //! one pass over W's blocks, so the iteration counts of the two compare directly.
 
-use super::newton::Problem;
+use super::problem::Problem;
 
 /// Γ of the proportioning test ‖β‖² ≤ Γ² φ̃ᵀφ (-): Dostál's recommended 1.
 const GAMMA: f64 = 1.0;

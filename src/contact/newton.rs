@@ -11,7 +11,7 @@
 //! - F_n = r_n − max(0, r_n − (u_n + bias)/W_nn) (Signorini),
 //! - F_t = r_t − clamp(r_t − u_t/W_tt, ±μ max(r_n, 0)) (Coulomb),
 //!
-//! the residual that [`nlgs`] uses as its stopping rule: the iteration stops when
+//! the residual that [`super::nlgs`] uses as its stopping rule: the iteration stops when
 //! max_k W_kk |F_k| (a velocity) is at most `tolerance` times the largest |u_free| or
 //! |bias| of the contacts, the same test and scale as NLGS.
 //!
@@ -23,7 +23,7 @@
 //! is solved by sparse LU (faer) on the pattern of W, which does not change during a
 //! solve, so the symbolic analysis is done once per solve.
 //!
-//! Regularisation: boundary markers a cell apart make W nearly singular (see [`nlgs`]), so
+//! Regularisation: boundary markers a cell apart make W nearly singular (see [`super::nlgs`]), so
 //! the active rows get ε = [`REGULARISATION`] added on the diagonal of the *Jacobian*
 //! only (a compliance ε·W_kk in velocity per unit impulse). F itself is not changed, so
 //! a converged iterate satisfies the exact laws; the perturbed Jacobian bounds the step
@@ -42,11 +42,10 @@
 
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
-use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::MatMut;
 
-use super::delassus::{BodyDelassus, Entry};
-use super::{nlgs, Contact};
+use super::problem::Problem;
 
 /// Newton iterations of one solve before the fall-backs take over.
 pub const MAX_ITERATIONS: usize = 200;
@@ -83,31 +82,6 @@ impl Default for Options {
     }
 }
 
-/// Contacts carrying a compressive impulse.
-pub(super) fn active(contacts: &[Contact]) -> usize {
-    contacts.iter().filter(|c| c.impulse[0] > 0.0).count()
-}
-
-/// NLGS's velocity scale: the largest |u_free| or |bias| of the contacts (m/s).
-pub(super) fn velocity_scale(contacts: &[Contact]) -> f64 {
-    contacts
-        .iter()
-        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
-        .fold(0.0, f64::max)
-}
-
-/// NLGS's residual (m/s) of the contacts' impulses, computed as NLGS computes it.
-pub(super) fn nlgs_residual(
-    contacts: &[Contact],
-    ops: &[BodyDelassus],
-    entries: &[Vec<Entry>],
-) -> f64 {
-    let d = ops.iter().map(|o| o.dims).max().unwrap_or(1);
-    let z = nlgs::body_velocities(contacts, ops, entries, d);
-    let wcc = nlgs::diagonal_blocks(ops, entries, d);
-    nlgs::velocity_residual(contacts, entries, &z, &wcc, d)
-}
-
 /// Kind of a row of the generalised Jacobian.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Row {
@@ -139,25 +113,6 @@ pub struct Outcome {
     pub residual: f64,
 }
 
-/// The contact problem of a step in contact space.
-pub struct Problem {
-    /// Components per contact: 1 (frictionless) or 2.
-    pub(super) dims: usize,
-    /// W (m/s per N·s/m), m × m, m = dims × contacts, the pattern of the body blocks
-    /// (explicit zeros kept), duplicates summed.
-    pub(super) w: SparseColMat<usize, f64>,
-    /// W_kk.
-    pub(super) diag: Vec<f64>,
-    /// u_free, stacked (m/s).
-    pub(super) q: Vec<f64>,
-    /// Signorini bias of each contact (m/s).
-    pub(super) bias: Vec<f64>,
-    /// Coulomb coefficient of each contact (-).
-    pub(super) mu: Vec<f64>,
-    /// Velocity scale of the stopping rule (m/s).
-    pub(super) scale: f64,
-}
-
 /// The reduced Newton system of the last iteration: its rows, pattern and symbolic LU
 /// (reused while the set of Delassus rows does not change).
 #[derive(Default)]
@@ -180,97 +135,6 @@ struct Eval {
 }
 
 impl Problem {
-    /// Sums the bodies' dense blocks into one sparse W. `None` when the operators are not
-    /// all of one dimension or a diagonal entry is not positive and finite (NLGS then
-    /// solves alone).
-    pub fn assemble(
-        contacts: &[Contact],
-        ops: &[BodyDelassus],
-        entries: &[Vec<Entry>],
-        scale: f64,
-    ) -> Option<Problem> {
-        let nc = contacts.len();
-        let d = ops.iter().map(|o| o.dims).max().unwrap_or(1);
-        if !(1..=2).contains(&d) || entries.len() != nc {
-            return None;
-        }
-        let m = d * nc;
-        let nnz: usize = ops.iter().map(|o| o.ncols() * o.ncols()).sum();
-        let mut triplets = Vec::with_capacity(nnz);
-        for op in ops {
-            let n = op.ncols();
-            if n == 0 {
-                continue;
-            }
-            if op.dims != d || op.w.len() != n * n {
-                return None;
-            }
-            for (kj, &(cj, _)) in op.blocks.iter().enumerate() {
-                for b in 0..d {
-                    let col = &op.w[(kj * d + b) * n..(kj * d + b + 1) * n];
-                    for (ki, &(ci, _)) in op.blocks.iter().enumerate() {
-                        for a in 0..d {
-                            triplets.push(Triplet::new(ci * d + a, cj * d + b, col[ki * d + a]));
-                        }
-                    }
-                }
-            }
-        }
-        let w = SparseColMat::<usize, f64>::try_new_from_triplets(m, m, &triplets).ok()?;
-        let mut diag = vec![0.0; m];
-        {
-            let (sym, val) = w.parts();
-            let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-            for j in 0..m {
-                for k in cp[j]..cp[j + 1] {
-                    if ri[k] == j {
-                        diag[j] = val[k];
-                    }
-                }
-            }
-        }
-        if diag.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-            return None;
-        }
-        let q = contacts
-            .iter()
-            .flat_map(|c| c.u_free[..d].iter().copied())
-            .collect();
-        Some(Problem {
-            dims: d,
-            w,
-            diag,
-            q,
-            bias: contacts.iter().map(|c| c.bias).collect(),
-            mu: contacts.iter().map(|c| c.friction).collect(),
-            scale,
-        })
-    }
-
-    /// The contacts' impulses, stacked.
-    pub fn impulses(&self, contacts: &[Contact]) -> Vec<f64> {
-        contacts
-            .iter()
-            .flat_map(|c| c.impulse[..self.dims].iter().copied())
-            .collect()
-    }
-
-    /// Writes `r` into the contacts, projected onto the admissible impulses
-    /// (r_n ≥ 0, |r_t| ≤ μ r_n).
-    pub fn store(&self, r: &[f64], contacts: &mut [Contact]) {
-        let d = self.dims;
-        for (c, ri) in contacts.iter_mut().zip(r.chunks(d)) {
-            let rn = ri[0].max(0.0);
-            let rt = if d == 2 {
-                let lim = c.friction.max(0.0) * rn;
-                ri[1].clamp(-lim, lim)
-            } else {
-                0.0
-            };
-            c.impulse = [rn, rt];
-        }
-    }
-
     fn eval(&self, r: &[f64], e: &mut Eval) {
         let d = self.dims;
         e.u.copy_from_slice(&self.q);

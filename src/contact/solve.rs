@@ -20,7 +20,8 @@
 //! docs/decisions.md), and the final NLGS from the best iterate of those before it.
 
 use super::delassus::{BodyDelassus, Entry};
-use super::newton::{self, Problem};
+use super::newton;
+use super::problem::{self, Problem};
 use super::{nlgs, Contact, ContactReport, ContactSettings, ContactSolver};
 
 /// A method of the chain after NLGS.
@@ -61,7 +62,7 @@ fn chain(
     nlgs_first: usize,
     methods: &[Method],
 ) -> ContactReport {
-    let scale = newton::velocity_scale(contacts);
+    let scale = problem::velocity_scale(contacts);
     if contacts.is_empty() || scale == 0.0 {
         return nlgs::solve(contacts, ops, entries, settings);
     }
@@ -100,7 +101,7 @@ fn chain(
         Some(b) => b,
         None => (
             contacts.iter().map(|c| c.impulse).collect(),
-            newton::nlgs_residual(contacts, ops, entries) / scale,
+            problem::nlgs_residual(contacts, ops, entries) / scale,
         ),
     };
     if let Some(problem) = Problem::assemble(contacts, ops, entries, scale) {
@@ -130,11 +131,11 @@ fn chain(
             };
             report.iterations += iterations;
             problem.store(&r, contacts);
-            let residual = newton::nlgs_residual(contacts, ops, entries) / scale;
+            let residual = problem::nlgs_residual(contacts, ops, entries) / scale;
             if converged && residual <= settings.tolerance {
                 return ContactReport {
                     contacts: contacts.len(),
-                    active: newton::active(contacts),
+                    active: problem::active(contacts),
                     residual,
                     converged: true,
                     ..report

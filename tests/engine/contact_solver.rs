@@ -11,8 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::contact::delassus::{BodyDelassus, Entry};
 use mpmcd::contact::{
-    newton, nlgs, solve, Contact, ContactReport, ContactSettings, ContactSolver, NodeWeights,
-    Partner,
+    newton, nlgs, problem, solve, Contact, ContactReport, ContactSettings, ContactSolver,
+    NodeWeights, Partner,
 };
 use mpmcd::generate::{mean_diameter, PackingSpec};
 use mpmcd::material::{LinearElastic, Material};
@@ -407,7 +407,7 @@ fn regularisation_does_not_move_the_converged_velocities() {
                     .iter()
                     .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
                     .fold(0.0, f64::max);
-                let prob = newton::Problem::assemble(c, ops, e, scale).expect("a valid problem");
+                let prob = problem::Problem::assemble(c, ops, e, scale).expect("a valid problem");
                 let mut r = prob.impulses(c);
                 let out = prob.iterate(&mut r, settings.tolerance, &o);
                 prob.store(&r, c);
