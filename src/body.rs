@@ -24,6 +24,12 @@ pub struct Points {
     pub volume0: Vec<f64>,
     /// Constitutive state (stress in Pa, plastic strain).
     pub state: Vec<MaterialState>,
+    /// Deformation gradient F_p = ∂x/∂X (-), the product of the steps' I + ∇Δu (with the
+    /// spin correction); it reconstructs the total displacement at the grid nodes for the
+    /// ghost hold (`mpm::ghost`). Empty in checkpoints written before it existed: then
+    /// the identity at the resume.
+    #[serde(default)]
+    pub deformation: Vec<Mat2>,
 }
 
 impl Points {
@@ -43,6 +49,7 @@ impl Points {
         self.volume.push(volume);
         self.volume0.push(volume);
         self.state.push(MaterialState::default());
+        self.deformation.push(Mat2::identity());
     }
 }
 

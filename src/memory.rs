@@ -56,6 +56,7 @@ fn body_bytes(b: &Body) -> (usize, usize) {
         + vec_bytes(&p.mass)
         + vec_bytes(&p.volume)
         + vec_bytes(&p.volume0)
+        + vec_bytes(&p.deformation)
         + vec_bytes(&p.state);
     (points, vec_bytes(&b.surface))
 }

@@ -48,6 +48,12 @@ pub struct SolverSettings {
     /// it off. A viscosity, so what it does does not depend on the time step.
     #[serde(default = "default_ghost_penalty")]
     pub ghost_penalty: f64,
+    /// Ghost hold β_h (-): the stiffness β_h E' of an elastic spring on the third
+    /// differences of each body's *total* displacement along the ghost-penalty lines
+    /// (see `mpm::ghost`). Unlike the penalty's viscosity, what it holds does not relax
+    /// with the duration of the loading; 0 switches it off.
+    #[serde(default)]
+    pub ghost_hold: f64,
 }
 
 fn default_dt_grow_after() -> usize {
@@ -112,6 +118,7 @@ impl Default for SolverSettings {
             dt_min: None,
             dt_grow_after: default_dt_grow_after(),
             ghost_penalty: default_ghost_penalty(),
+            ghost_hold: 0.0,
         }
     }
 }
@@ -146,6 +153,13 @@ impl SolverSettings {
         check_range(
             "ghost_penalty",
             self.ghost_penalty,
+            Some((0.0, true)),
+            Some((1e6, true)),
+            "",
+        )?;
+        check_range(
+            "ghost_hold",
+            self.ghost_hold,
             Some((0.0, true)),
             Some((1e6, true)),
             "",
@@ -364,6 +378,7 @@ impl Scene {
             kinematics: self.settings.kinematics,
             gravity: self.gravity,
             ghost_penalty: self.settings.ghost_penalty,
+            ghost_hold: self.settings.ghost_hold,
             explicit_step: self.explicit_step(),
         }
     }

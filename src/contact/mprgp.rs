@@ -249,10 +249,12 @@ impl Problem {
             } else {
                 0.5 * tolerance
             };
-            qp.split(&x, &g, &mut phi, &mut beta);
+            // ‖β‖² and ‖φ‖² of the split of the current gradient: every branch below ends
+            // by splitting the gradient of its new iterate.
+            let mut norms = qp.split(&x, &g, &mut phi, &mut beta);
             p.copy_from_slice(&phi);
             while iterations < max_iterations {
-                let (bb, pp) = qp.split(&x, &g, &mut phi, &mut beta);
+                let (bb, pp) = norms;
                 if bb <= GAMMA * GAMMA * pp {
                     // Conjugate gradient step on the free set, or an expansion.
                     qp.apply(&p, &mut ap);
@@ -269,7 +271,7 @@ impl Problem {
                             x[i] -= a_cg * p[i];
                             g[i] -= a_cg * ap[i];
                         }
-                        qp.split(&x, &g, &mut phi, &mut beta);
+                        norms = qp.split(&x, &g, &mut phi, &mut beta);
                         let gamma = if pap > 0.0 { dot(&phi, &ap) / pap } else { 0.0 };
                         for i in 0..m {
                             p[i] = phi[i] - gamma * p[i];
@@ -286,7 +288,7 @@ impl Problem {
                         qp.project(&mut x);
                         qp.gradient(&x, &mut g);
                         iterations += 1;
-                        qp.split(&x, &g, &mut phi, &mut beta);
+                        norms = qp.split(&x, &g, &mut phi, &mut beta);
                         p.copy_from_slice(&phi);
                     }
                 } else {
@@ -305,7 +307,7 @@ impl Problem {
                     qp.project(&mut x);
                     qp.gradient(&x, &mut g);
                     iterations += 1;
-                    qp.split(&x, &g, &mut phi, &mut beta);
+                    norms = qp.split(&x, &g, &mut phi, &mut beta);
                     p.copy_from_slice(&phi);
                 }
                 if x.iter().any(|v| !v.is_finite()) {

@@ -62,6 +62,8 @@ pub struct StepParams {
     pub gravity: Vec2,
     /// Ghost penalty β (-), see [`GHOST_BOUNDARY_MASS_FRACTION`].
     pub ghost_penalty: f64,
+    /// Ghost hold β_h (-), see `ghost`.
+    pub ghost_hold: f64,
     /// The explicit limit t_e = cell/c_p of the scene (s); sets the contacts' overlap
     /// recovery speed (see `contact::detect`). Infinite: no scene (a bare solver).
     pub explicit_step: f64,
@@ -93,6 +95,9 @@ pub struct BodySolver {
     /// [`residual`](Self::residual) of a step that asks for them.
     ghost_lines: Vec<[u32; 4]>,
     ghost_gamma: f64,
+    /// The hold's stiffness β_h E' (Pa) and, per line, c·Uⁿ (m); empty without it.
+    ghost_hold: f64,
+    ghost_rest: Vec<Vec2>,
     ghost_built: bool,
     /// Grid spacing of the last [`particle_to_grid`](Self::particle_to_grid) (m).
     cell: f64,

@@ -127,7 +127,7 @@ impl BodySolver {
         }
         self.grad_du.resize(np, Mat2::zeros());
         if !self.ghost_built {
-            self.build_ghost(material, p.ghost_penalty, p.dt);
+            self.build_ghost(body, material, p.ghost_penalty, p.ghost_hold, p.dt);
         }
         if self.fbar.is_some() {
             return self.residual_fbar(body, material, v, p);

@@ -81,6 +81,8 @@ impl BodySolver {
         self.ghost_built = false;
         self.ghost_lines.clear();
         self.ghost_gamma = 0.0;
+        self.ghost_hold = 0.0;
+        self.ghost_rest.clear();
         self.cell = cell;
         let pts = &body.points;
         self.f_ext = self.mass.iter().map(|m| *m * gravity).collect();
@@ -190,6 +192,7 @@ impl BodySolver {
         let du = self.increment(v, p);
         let spin = self.spin_correction(body, p);
         let pts = &mut body.points;
+        pts.deformation.resize(pts.len(), Mat2::identity());
         for q in 0..pts.len() {
             let st = &self.stencils[q];
             let mut vp = Vec2::zeros();
@@ -212,6 +215,7 @@ impl BodySolver {
                 Some(pr) => pr.jbar[q] * spin.volume_factor(&self.grad_du[q]),
             };
             pts.state[q] = self.trial[q];
+            pts.deformation[q] = (Mat2::identity() + self.grad_du[q] + spin.a) * pts.deformation[q];
         }
         // Boundary markers move with the grid displacement interpolated with the weights
         // the contacts use (renormalised over the nodes that carry mass), so a contact

@@ -111,7 +111,7 @@ impl Scene {
                 .bodies
                 .iter()
                 .any(|b| self.materials[b.material].volumetric() == Volumetric::FBar),
-            ghost_penalty: self.settings.ghost_penalty > 0.0,
+            ghost_penalty: self.settings.ghost_penalty > 0.0 || self.settings.ghost_hold > 0.0,
         }
     }
 }

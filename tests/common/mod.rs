@@ -160,6 +160,7 @@ pub fn tangent_params(kinematics: Kinematics, ghost_penalty: f64) -> StepParams 
         kinematics,
         gravity: Vec2::zeros(),
         ghost_penalty,
+        ghost_hold: 0.0,
         explicit_step: f64::INFINITY,
     }
 }

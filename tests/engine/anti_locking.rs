@@ -132,6 +132,7 @@ fn rigid_motion_is_stress_free_with_fbar() {
             kinematics,
             gravity: Vec2::zeros(),
             ghost_penalty: 3.0,
+            ghost_hold: 0.0,
             explicit_step: f64::INFINITY,
         };
         let mut s = solver_for(&body, cell, Volumetric::FBar);
@@ -190,6 +191,7 @@ fn uniform_strain_gives_the_standard_stress_with_fbar() {
             kinematics,
             gravity: Vec2::zeros(),
             ghost_penalty: 3.0,
+            ghost_hold: 0.0,
             explicit_step: f64::INFINITY,
         };
         let mut out = Vec::new();
@@ -423,6 +425,7 @@ fn start_pressure_is_cell_averaged() {
         kinematics: Kinematics::Small,
         gravity: Vec2::zeros(),
         ghost_penalty: 3.0,
+        ghost_hold: 0.0,
         explicit_step: f64::INFINITY,
     };
     let mut s = solver_for(&body, cell, Volumetric::FBar);

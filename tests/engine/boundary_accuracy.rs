@@ -36,6 +36,18 @@ struct Squeeze {
 /// Squeezes the block to each strain of `at` with the top wall at `speed` (m/s) and a
 /// step of `mult` × cell/c_p; `confined` adds the side walls.
 fn squeeze(confined: bool, mult: f64, speed: f64, ghost: f64, at: &[f64]) -> Squeeze {
+    squeeze_held(confined, mult, speed, ghost, 0.0, at)
+}
+
+/// [`squeeze`] with the ghost hold β_h = `hold` (`ghost_hold`).
+fn squeeze_held(
+    confined: bool,
+    mult: f64,
+    speed: f64,
+    ghost: f64,
+    hold: f64,
+    at: &[f64],
+) -> Squeeze {
     let cell = SIDE / CELLS;
     let law = LinearElastic::new(YOUNG, POISSON, DENSITY).unwrap();
     let c_p = law.p_wave_speed();
@@ -43,6 +55,7 @@ fn squeeze(confined: bool, mult: f64, speed: f64, ghost: f64, at: &[f64]) -> Squ
         dt: mult * cell / c_p,
         flip: 0.0,
         ghost_penalty: ghost,
+        ghost_hold: hold,
         ..Default::default()
     };
     let mut s = Scene::new(cell, settings).unwrap();
@@ -198,5 +211,41 @@ fn the_ghost_penalty_does_the_same_at_every_step() {
     assert!(
         (f10 / f1 - 1.0).abs() < 0.015,
         "F/F_analytic {f1:.4} at 1×, {f10:.4} at 10×"
+    );
+}
+
+/// The penalty's viscosity relaxes over the duration of a loading: the confined block
+/// squeezed 100× slower (at a 100× longer step, the same 200 steps) keeps less of the
+/// analytic force, measured 0.925 at 0.05 m/s and 0.760 at 0.0005 m/s (ε = 0.08), and
+/// tends to the state without the penalty (0.38). The ghost hold, a spring on the
+/// total displacement, holds the outer nodes at any speed: at β_h = 0.3 measured 0.988 /
+/// 0.993 (0.05 / 0.0005 m/s). Bounds: with the hold within [`FORCE_TOL`] of the analytic
+/// force at both speeds and within 1.5% of each other (the dynamic overstress ρ c_p v of
+/// the faster wall is 0.5% of σyy, see [`FORCE_TOL`]); without it the slow block loses
+/// more than 10% against the fast one, so the test sees the defect the hold removes.
+#[test]
+fn the_ghost_hold_keeps_the_confined_block_stiff_at_any_loading_speed() {
+    let default = mpmcd::SolverSettings::default().ghost_penalty;
+    let at = [0.05, 0.08];
+    let force = |speed: f64, hold: f64| {
+        let r = squeeze_held(true, 10.0 * 0.05 / speed, speed, default, hold, &at);
+        println!(
+            "confined block, {speed} m/s, β_h = {hold}: F/F_analytic {:?}",
+            r.ratio
+        );
+        r.ratio.iter().map(|(_, q)| *q).collect::<Vec<f64>>()
+    };
+    let (fast, slow) = (force(0.05, 0.3), force(0.0005, 0.3));
+    for (f, s) in fast.iter().zip(&slow) {
+        assert!(
+            (f - 1.0).abs() < FORCE_TOL && (s - 1.0).abs() < FORCE_TOL,
+            "{f} {s}"
+        );
+        assert!((s / f - 1.0).abs() < 0.015, "fast {f}, slow {s}");
+    }
+    let (fast, slow) = (force(0.05, 0.0), force(0.0005, 0.0));
+    assert!(
+        slow[1] < 0.9 * fast[1],
+        "without the hold: fast {fast:?}, slow {slow:?}"
     );
 }

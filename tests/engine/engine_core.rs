@@ -349,6 +349,7 @@ fn uniform_strain_patch_test() {
                     kinematics,
                     gravity: Vec2::zeros(),
                     ghost_penalty: 3.0,
+                    ghost_hold: 0.0,
                     explicit_step: f64::INFINITY,
                 };
                 let mut s = BodySolver::default();
@@ -725,6 +726,7 @@ fn rigid_rotation_is_stress_free_with_finite_kinematics() {
                 kinematics,
                 gravity: Vec2::zeros(),
                 ghost_penalty: 3.0,
+                ghost_hold: 0.0,
                 explicit_step: f64::INFINITY,
             };
             let mut s = BodySolver::default();

@@ -92,6 +92,7 @@ const SCENE_KEYS: &[&str] = &[
     "dt_min",
     "dt_grow_after",
     "ghost_penalty",
+    "ghost_hold",
     "gravity",
     "friction",
     "name",

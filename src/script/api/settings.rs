@@ -115,6 +115,7 @@ pub(super) fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f6
         },
         dt_grow_after: usize_or(map, "dt_grow_after", d.dt_grow_after)?,
         ghost_penalty: f64_or(map, "ghost_penalty", d.ghost_penalty)?,
+        ghost_hold: f64_or(map, "ghost_hold", d.ghost_hold)?,
     };
     s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
     s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
