@@ -469,6 +469,24 @@ fn next_problem(s: &Scene) -> Problem {
     }
 }
 
+/// For each of the scene's next `steps` steps that has contacts: its contact problem,
+/// NLGS's solution of it from the step's warm start, and the step index; then the step.
+fn each_step_problem(
+    s: &mut Scene,
+    steps: usize,
+    mut check: impl FnMut(usize, &Problem, &[Contact], &ContactReport),
+) {
+    let settings = s.settings.contact;
+    for step in 0..steps {
+        let p = next_problem(s);
+        if !p.contacts.is_empty() {
+            let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
+            check(step, &p, &g, &rg);
+        }
+        s.step().unwrap();
+    }
+}
+
 #[test]
 fn the_methods_and_nlgs_agree_on_the_delassus_operators_of_pressed_discs() {
     // Five discs (8 cells across) pressed by the top wall at 0.2 m/s and 195× the
@@ -478,22 +496,17 @@ fn the_methods_and_nlgs_agree_on_the_delassus_operators_of_pressed_discs() {
         let mut s = compaction(5, 8.0, 0.2, mu, ContactSolver::Newton);
         let settings = s.settings.contact;
         let mut solved_by_both = 0;
-        for step in 0..8 {
-            let p = next_problem(&s);
-            if !p.contacts.is_empty() {
-                let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
-                for m in METHODS {
-                    let (x, rx) = solved(&p, by(m, &settings));
-                    let what = format!("μ = {mu}, step {step}, {m:?}");
-                    assert!(rx.converged, "{what}: {rx:?}");
-                    if rg.converged {
-                        assert_same_solution(&p, &x, &g, settings.tolerance, &what);
-                    }
+        each_step_problem(&mut s, 8, |step, p, g, rg| {
+            for m in METHODS {
+                let (x, rx) = solved(p, by(m, &settings));
+                let what = format!("μ = {mu}, step {step}, {m:?}");
+                assert!(rx.converged, "{what}: {rx:?}");
+                if rg.converged {
+                    assert_same_solution(p, &x, g, settings.tolerance, &what);
                 }
-                solved_by_both += rg.converged as usize;
             }
-            s.step().unwrap();
-        }
+            solved_by_both += rg.converged as usize;
+        });
         assert!(
             solved_by_both >= 4,
             "μ = {mu}: only {solved_by_both} problems to compare"
@@ -513,33 +526,28 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
         let mut s = compaction(6, 12.0, 0.02, mu, ContactSolver::Auto);
         let settings = s.settings.contact;
         let mut nlgs_failed = 0;
-        for step in 0..20 {
-            let p = next_problem(&s);
-            if !p.contacts.is_empty() {
-                let (g, rg) = solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings));
-                for m in METHODS {
-                    let (x, rx) = solved(&p, by(m, &settings));
-                    let what = format!("μ = {mu}, step {step}, {m:?}");
-                    assert!(
-                        rx.converged && rx.iterations <= settings.max_iterations,
-                        "{what}: {rx:?}"
-                    );
-                    let res = p.residual(&x, &what);
-                    assert!(
-                        res <= settings.tolerance * (1.0 + 1e-9),
-                        "{what}: {res:.3e}"
-                    );
-                    if rg.converged {
-                        assert_same_solution(&p, &x, &g, settings.tolerance, &what);
-                    }
-                }
-                if !rg.converged {
-                    assert_eq!(rg.iterations, settings.max_iterations);
-                    nlgs_failed += 1;
+        each_step_problem(&mut s, 20, |step, p, g, rg| {
+            for m in METHODS {
+                let (x, rx) = solved(p, by(m, &settings));
+                let what = format!("μ = {mu}, step {step}, {m:?}");
+                assert!(
+                    rx.converged && rx.iterations <= settings.max_iterations,
+                    "{what}: {rx:?}"
+                );
+                let res = p.residual(&x, &what);
+                assert!(
+                    res <= settings.tolerance * (1.0 + 1e-9),
+                    "{what}: {res:.3e}"
+                );
+                if rg.converged {
+                    assert_same_solution(p, &x, g, settings.tolerance, &what);
                 }
             }
-            s.step().unwrap();
-        }
+            if !rg.converged {
+                assert_eq!(rg.iterations, settings.max_iterations);
+                nlgs_failed += 1;
+            }
+        });
         assert!(
             nlgs_failed > 0,
             "μ = {mu}: no step beyond NLGS's cap: the case tests nothing"
