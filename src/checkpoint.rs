@@ -37,7 +37,9 @@ use crate::material::Material;
 use crate::math::Vec2;
 use crate::mpm::BodySolver;
 use crate::pipeline::counters::{Counters, StepReport};
-use crate::scene::{Scene, SolverSettings};
+use crate::pipeline::StepSize;
+use crate::scene::Scene;
+use crate::settings::SolverSettings;
 use crate::wall::Wall;
 
 /// Folder of the checkpoints inside the output directory.
@@ -70,10 +72,7 @@ struct SnapshotRef<'a> {
     contact_failures: u64,
     newton_history: &'a [f64],
     warm: &'a HashMap<WarmKey, [f64; 2]>,
-    current_dt: f64,
-    retries_total: u64,
-    easy_steps: usize,
-    user_dt: f64,
+    step_size: &'a StepSize,
 }
 
 /// The scene's state as read back (same fields, same order as [`SnapshotRef`]).
@@ -95,10 +94,7 @@ pub struct SceneSnapshot {
     pub newton_history: Vec<f64>,
     warm: HashMap<WarmKey, [f64; 2]>,
     // Adaptive time stepping (see `SolverSettings::dt_min`).
-    current_dt: f64,
-    retries_total: u64,
-    easy_steps: usize,
-    user_dt: f64,
+    step_size: StepSize,
 }
 
 /// What the run (the script engine and the output) needs besides the scene.
@@ -169,10 +165,7 @@ pub fn encode(run: &RunState, scene: &Scene) -> Result<Vec<u8>> {
         contact_failures: scene.contact_failures,
         newton_history: &scene.newton_history,
         warm: &scene.warm,
-        current_dt: scene.current_dt,
-        retries_total: scene.retries_total,
-        easy_steps: scene.easy_steps,
-        user_dt: scene.user_dt,
+        step_size: &scene.step_size,
     };
     let body = postcard::to_stdvec(&(run, state))
         .map_err(|e| Error::Format(format!("checkpoint: encoding failed: {e}")))?;
@@ -336,10 +329,7 @@ pub fn restore(scene: &mut Scene, st: SceneSnapshot) -> Result<()> {
     scene.contact_failures = st.contact_failures;
     scene.newton_history = st.newton_history;
     scene.warm = st.warm;
-    scene.current_dt = st.current_dt;
-    scene.retries_total = st.retries_total;
-    scene.easy_steps = st.easy_steps;
-    scene.user_dt = st.user_dt;
+    scene.step_size = st.step_size;
     scene.solvers = (0..scene.bodies.len())
         .map(|_| BodySolver::default())
         .collect();

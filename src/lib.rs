@@ -17,14 +17,17 @@ pub mod material;
 pub mod math;
 pub mod memory;
 pub mod mpm;
+pub mod names;
 pub mod output;
 pub mod pipeline;
 pub mod run;
 pub mod scene;
 pub mod script;
+pub mod settings;
 pub mod shape;
 pub mod wall;
 
 pub use error::{Error, Result};
 pub use pipeline::Plan;
-pub use scene::{Scene, SolverSettings};
+pub use scene::Scene;
+pub use settings::{SceneSpec, SolverSettings};

@@ -153,7 +153,7 @@ impl Output {
         let dt = if scene.last.dt > 0.0 {
             scene.last.dt
         } else {
-            scene.current_dt
+            scene.step_size.current_dt
         };
         let mut row = Row::new(scene.step_count, scene.time, dt);
         row.retries = scene.last.retries;

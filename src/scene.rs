@@ -4,68 +4,16 @@
 use std::collections::HashMap;
 
 use crate::body::Body;
-use crate::contact::{Contact, ContactSettings};
+use crate::contact::Contact;
 use crate::error::{check_range, Error, Result};
 use crate::grid::Grid;
 use crate::material::Material;
 use crate::math::Vec2;
-use crate::mpm::{BodySolver, Kinematics, StepParams};
+use crate::mpm::{BodySolver, StepParams};
 use crate::pipeline::counters::{Counters, StepReport};
+use crate::pipeline::StepSize;
+use crate::settings::SolverSettings;
 use crate::wall::Wall;
-
-/// Numerical settings, all script-visible, SI units.
-#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
-pub struct SolverSettings {
-    /// Time step h (s).
-    pub dt: f64,
-    /// θ of the Moreau–Jean scheme, in [0.5, 1] (0.5: no numerical dissipation), or
-    /// `None` (the default) for [`auto_theta`]: θ(h) = ½ + ½ h/(h + t_e) with t_e the
-    /// explicit step, which damps what the step cannot resolve and tends to ½ as h → 0.
-    #[serde(default)]
-    pub theta: Option<f64>,
-    /// FLIP fraction of the particle velocity update, in [0, 1] (1: FLIP, 0: PIC).
-    pub flip: f64,
-    pub kinematics: Kinematics,
-    /// Newton tolerance on ‖R‖ relative to the momentum and impulses in play (-).
-    pub newton_tolerance: f64,
-    /// Newton iteration cap.
-    pub newton_max_iterations: usize,
-    pub contact: ContactSettings,
-    /// Material points per cell and direction at generation (2 → 2×2, the paper's).
-    pub points_per_cell: usize,
-    /// Floor of the adaptive time step (s): a step that fails (Newton or NLGS not
-    /// converged, a non-finite value, a point volume ≤ 0) is retried from the state before
-    /// it with h/2, down to this. `None`: dt/1024 (ten halvings).
-    #[serde(default)]
-    pub dt_min: Option<f64>,
-    /// After this many consecutive steps accepted without a retry, a reduced step grows
-    /// by ×1.5, up to `dt` again.
-    #[serde(default = "default_dt_grow_after")]
-    pub dt_grow_after: usize,
-    /// Ghost penalty β (-): the viscosity η = β E' t_c (E' = E/(1 − ν²), t_c = cell ·
-    /// √(ρ/E'), see `mpm::ghost_time`) that ties a body's boundary nodes to the smooth
-    /// extension of its interior (see `mpm::GHOST_BOUNDARY_MASS_FRACTION`); 0 switches
-    /// it off. A viscosity, so what it does does not depend on the time step.
-    #[serde(default = "default_ghost_penalty")]
-    pub ghost_penalty: f64,
-    /// Ghost hold β_h (-): the stiffness β_h E' of an elastic spring on the third
-    /// differences of each body's *total* displacement along the ghost-penalty lines
-    /// (see `mpm::ghost`). Unlike the penalty's viscosity, what it holds does not relax
-    /// with the duration of the loading; 0 switches it off.
-    #[serde(default)]
-    pub ghost_hold: f64,
-}
-
-fn default_dt_grow_after() -> usize {
-    10
-}
-
-/// β = 0.3: a small β, whose cost (the stiffening of coarse particles, whose boundary it
-/// keeps from bending) falls with the cell (η ∝ t_c ∝ cell); the measurements behind
-/// the choice are in docs/decisions.md, "Ghost penalty".
-fn default_ghost_penalty() -> f64 {
-    0.3
-}
 
 /// Adds `v` to the entry `key` of a list of named totals, or appends it: the lists keep
 /// the order in which their keys were first met.
@@ -101,129 +49,6 @@ pub const MIN_CELLS_ACROSS: f64 = 4.0;
 /// Most cells a point or wall may travel in one step before [`Scene::check`] warns.
 pub const MAX_CELLS_PER_STEP: f64 = 1.0;
 
-/// Number of halvings that the default `dt_min` = dt/1024 allows.
-pub const DEFAULT_HALVINGS: i32 = 10;
-
-impl Default for SolverSettings {
-    fn default() -> Self {
-        SolverSettings {
-            dt: 1e-5,
-            theta: None,
-            flip: 1.0,
-            kinematics: Kinematics::Small,
-            newton_tolerance: 1e-8,
-            newton_max_iterations: 25,
-            contact: ContactSettings::default(),
-            points_per_cell: 2,
-            dt_min: None,
-            dt_grow_after: default_dt_grow_after(),
-            ghost_penalty: default_ghost_penalty(),
-            ghost_hold: 0.0,
-        }
-    }
-}
-
-impl SolverSettings {
-    /// The floor of the adaptive time step (s): `dt_min`, or dt/1024 when unset.
-    pub fn dt_floor(&self) -> f64 {
-        self.dt_min
-            .unwrap_or(self.dt * 0.5f64.powi(DEFAULT_HALVINGS))
-            .min(self.dt)
-    }
-
-    /// Checks every setting's range.
-    pub fn validate(&self) -> Result<()> {
-        check_range("dt", self.dt, Some((0.0, false)), None, "s")?;
-        if let Some(m) = self.dt_min {
-            check_range(
-                "dt_min",
-                m,
-                Some((0.0, false)),
-                Some((self.dt, true)),
-                "s (up to dt)",
-            )?;
-        }
-        if self.dt_grow_after == 0 {
-            return Err(Error::range("dt_grow_after", 0, "allowed 1 or more steps"));
-        }
-        if let Some(theta) = self.theta {
-            check_range("theta", theta, Some((0.5, true)), Some((1.0, true)), "")?;
-        }
-        check_range("flip", self.flip, Some((0.0, true)), Some((1.0, true)), "")?;
-        check_range(
-            "ghost_penalty",
-            self.ghost_penalty,
-            Some((0.0, true)),
-            Some((1e6, true)),
-            "",
-        )?;
-        check_range(
-            "ghost_hold",
-            self.ghost_hold,
-            Some((0.0, true)),
-            Some((1e6, true)),
-            "",
-        )?;
-        check_range(
-            "newton_tolerance",
-            self.newton_tolerance,
-            Some((0.0, false)),
-            Some((1.0, false)),
-            "",
-        )?;
-        if self.newton_max_iterations == 0 {
-            return Err(Error::range(
-                "newton_max_iterations",
-                0,
-                "allowed 1 or more",
-            ));
-        }
-        check_range(
-            "contact_tolerance",
-            self.contact.tolerance,
-            Some((0.0, false)),
-            Some((1.0, false)),
-            "",
-        )?;
-        if self.contact.max_iterations == 0 {
-            return Err(Error::range(
-                "contact_max_iterations",
-                0,
-                "allowed 1 or more",
-            ));
-        }
-        check_range(
-            "contact_relaxation",
-            self.contact.relaxation,
-            Some((0.0, false)),
-            Some((2.0, false)),
-            "",
-        )?;
-        check_range(
-            "contact_slop",
-            self.contact.slop_cells,
-            Some((0.0, true)),
-            None,
-            "cells",
-        )?;
-        if !(1..=8).contains(&self.contact.body_marker_spacing) {
-            return Err(Error::range(
-                "body_contact_spacing",
-                self.contact.body_marker_spacing as f64 * 0.25,
-                "allowed 0.25 to 2 cells in steps of 0.25",
-            ));
-        }
-        if self.points_per_cell == 0 || self.points_per_cell > 8 {
-            return Err(Error::range(
-                "points_per_cell",
-                self.points_per_cell,
-                "allowed 1 to 8",
-            ));
-        }
-        Ok(())
-    }
-}
-
 /// A complete simulation state.
 pub struct Scene {
     pub grid: Grid,
@@ -249,20 +74,8 @@ pub struct Scene {
     /// first solve (the sequence whose last entry is `last.newton_residual`); empty for a
     /// linear step. For convergence studies and tests.
     pub newton_history: Vec<f64>,
-    /// Step size the next step will try (s): `settings.dt`, or less after failed steps
-    /// (adaptive time stepping, see `SolverSettings::dt_min`).
-    pub current_dt: f64,
-    /// Failed attempts retried with a smaller step, over the whole run.
-    pub retries_total: u64,
-    /// The same counted by cause ([`crate::Error::step_failure_cause`]), in the order
-    /// first met; for the run's summary. Not in checkpoints: a resumed run counts from
-    /// its resumption.
-    pub retry_causes: Vec<(String, u64)>,
-    /// Consecutive steps accepted without a retry (for growing `current_dt` back).
-    pub(crate) easy_steps: usize,
-    /// `settings.dt` when `current_dt` was last set from it: a changed `settings.dt`
-    /// (a script or test changing the step) resets `current_dt`.
-    pub(crate) user_dt: f64,
+    /// The adaptive step-size controller (see `SolverSettings::dt_min`).
+    pub step_size: StepSize,
     pub(crate) solvers: Vec<BodySolver>,
     pub(crate) warm: HashMap<(i64, usize, usize), [f64; 2]>,
 }
@@ -289,11 +102,7 @@ impl Scene {
             contacts: Vec::new(),
             contact_failures: 0,
             newton_history: Vec::new(),
-            current_dt: settings.dt,
-            retries_total: 0,
-            retry_causes: Vec::new(),
-            easy_steps: 0,
-            user_dt: settings.dt,
+            step_size: StepSize::new(settings.dt),
             solvers: Vec::new(),
             warm: HashMap::new(),
         })

@@ -136,30 +136,13 @@ pub enum ContactSolver {
     Mprgp,
 }
 
-impl ContactSolver {
-    /// The script name of each choice.
-    pub const NAMES: [(&'static str, ContactSolver); 4] = [
+impl crate::names::Named for ContactSolver {
+    const NAMES: &'static [(&'static str, Self)] = &[
         ("nlgs", ContactSolver::Nlgs),
         ("newton", ContactSolver::Newton),
         ("auto", ContactSolver::Auto),
         ("mprgp", ContactSolver::Mprgp),
     ];
-
-    /// The choice named `name` (see [`ContactSolver::NAMES`]).
-    pub fn parse(name: &str) -> Option<ContactSolver> {
-        Self::NAMES
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, p)| *p)
-    }
-
-    /// The script name of this choice.
-    pub fn name(self) -> &'static str {
-        Self::NAMES
-            .iter()
-            .find(|(_, p)| *p == self)
-            .map_or("nlgs", |(n, _)| *n)
-    }
 }
 
 fn default_body_marker_spacing() -> usize {
@@ -177,20 +160,11 @@ pub enum BodyPairing {
     TwoWay,
 }
 
-impl BodyPairing {
-    /// The script name of each choice.
-    pub const NAMES: [(&'static str, BodyPairing); 2] = [
+impl crate::names::Named for BodyPairing {
+    const NAMES: &'static [(&'static str, Self)] = &[
         ("one_way", BodyPairing::OneWay),
         ("two_way", BodyPairing::TwoWay),
     ];
-
-    /// The choice named `name` (see [`BodyPairing::NAMES`]).
-    pub fn parse(name: &str) -> Option<BodyPairing> {
-        Self::NAMES
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, p)| *p)
-    }
 }
 
 fn default_slop_cells() -> f64 {

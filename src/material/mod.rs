@@ -34,6 +34,13 @@ pub enum Volumetric {
     FBar,
 }
 
+impl crate::names::Named for Volumetric {
+    const NAMES: &'static [(&'static str, Self)] = &[
+        ("standard", Volumetric::Standard),
+        ("fbar", Volumetric::FBar),
+    ];
+}
+
 use crate::math::{Mat2, Mat3, Sym};
 
 /// State carried by each material point.

@@ -48,6 +48,11 @@ pub enum Kinematics {
     Finite,
 }
 
+impl crate::names::Named for Kinematics {
+    const NAMES: &'static [(&'static str, Self)] =
+        &[("small", Kinematics::Small), ("finite", Kinematics::Finite)];
+}
+
 /// Settings of the per-body implicit solve that every stage needs.
 #[derive(Clone, Copy, Debug)]
 pub struct StepParams {

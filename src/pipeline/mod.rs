@@ -16,11 +16,14 @@ mod guards;
 mod plan;
 mod probe;
 pub mod stages;
+mod step_size;
 
 pub use counters::{Counters, Stage, StepReport, StepTimes};
 pub use plan::Plan;
 pub use probe::ContactProblem;
+pub use step_size::{StepSize, DT_GROWTH};
 
+use crate::names::Named;
 use std::time::Instant;
 
 use crate::body::Body;
@@ -30,11 +33,6 @@ use crate::math::Vec2;
 use crate::mpm::StepParams;
 use crate::scene::Scene;
 use stages::{DetectionInput, Nodal};
-
-/// Factor by which a reduced time step grows back after `dt_grow_after` easy steps (-):
-/// slow enough that a step that just failed at h is not tried again at h right away
-/// (1.5² > 2 takes two growths to exceed the failed size).
-pub const DT_GROWTH: f64 = 1.5;
 
 macro_rules! timed {
     ($scene:expr, $stage:expr, $body:expr) => {{
@@ -51,12 +49,7 @@ impl Scene {
     /// scene is left as it was before the step: the last good state.
     pub fn step(&mut self) -> Result<StepReport> {
         let start = Instant::now();
-        if self.settings.dt != self.user_dt || self.current_dt.is_nan() || self.current_dt <= 0.0 {
-            self.current_dt = self.settings.dt;
-            self.user_dt = self.settings.dt;
-            self.easy_steps = 0;
-        }
-        let dt = self.current_dt.min(self.settings.dt);
+        let dt = self.step_size.next(self.settings.dt);
         if self.bodies.is_empty() {
             self.time += dt;
             self.step_count += 1;
@@ -77,7 +70,8 @@ impl Scene {
             });
         }
         let (mut report, contacts, dt, retries) = self.attempt_with_retries(dt)?;
-        self.control_step_size(dt, retries);
+        let (dt_max, grow_after) = (self.settings.dt, self.settings.dt_grow_after);
+        self.step_size.accepted(dt, retries, dt_max, grow_after);
         if !report.contact.converged {
             self.contact_failures += 1;
         }
@@ -130,8 +124,7 @@ impl Scene {
             };
             self.bodies.clone_from(&saved);
             if dt <= floor {
-                self.current_dt = dt;
-                self.easy_steps = 0;
+                self.step_size.failed_at(dt);
                 return Err(Error::StepFailed {
                     step,
                     time: self.time,
@@ -143,24 +136,8 @@ impl Scene {
             }
             dt = (0.5 * dt).max(floor);
             retries += 1;
-            self.retries_total += 1;
             let cause = reason.step_failure_cause().unwrap_or_default();
-            crate::scene::tally(&mut self.retry_causes, &cause, 1);
-        }
-    }
-
-    /// Step size control: keep a reduced step until `dt_grow_after` easy steps, then grow
-    /// it by [`DT_GROWTH`] up to `settings.dt`.
-    fn control_step_size(&mut self, dt: f64, retries: usize) {
-        if retries > 0 {
-            self.current_dt = dt;
-            self.easy_steps = 0;
-        } else {
-            self.easy_steps += 1;
-            if self.easy_steps >= self.settings.dt_grow_after && dt < self.settings.dt {
-                self.current_dt = (DT_GROWTH * dt).min(self.settings.dt);
-                self.easy_steps = 0;
-            }
+            self.step_size.retried(&cause);
         }
     }
 

@@ -34,7 +34,7 @@ impl Scene {
     /// [`Scene::step`], on fresh solvers: the scene is not changed.
     pub fn contact_problem(&self) -> Result<ContactProblem> {
         let plan = self.plan();
-        let p = self.step_params(self.current_dt.min(self.settings.dt));
+        let p = self.step_params(self.step_size.current_dt.min(self.settings.dt));
         let cell = self.grid.cell;
         let mut solvers: Vec<BodySolver> =
             self.bodies.iter().map(|_| BodySolver::default()).collect();

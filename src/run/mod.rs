@@ -192,7 +192,7 @@ impl<U: FnMut(&Scene) -> bool> Experiment for RustExperiment<'_, U> {
 
     fn observe(&mut self) -> Result<()> {
         let r = &mut *self.run;
-        let (t, dt) = (r.scene.time, r.scene.current_dt);
+        let (t, dt) = (r.scene.time, r.scene.step_size.current_dt);
         for (s, f) in r.observers.iter_mut() {
             if s.due(t, dt) {
                 f(&r.scene, &mut r.output)?;

@@ -166,7 +166,7 @@ impl Experiment for ScriptRun<'_, '_> {
             let mut b = self.sh.borrow_mut();
             let st = &mut b.scenes[self.idx];
             // The step about to be taken (adaptive stepping may have reduced it).
-            let (t, dt) = (st.scene.time, st.scene.current_dt);
+            let (t, dt) = (st.scene.time, st.scene.step_size.current_dt);
             st.every
                 .iter_mut()
                 .filter_map(|e| e.schedule.due(t, dt).then(|| e.f.clone()))

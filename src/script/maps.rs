@@ -71,6 +71,15 @@ pub fn check_keys(map: &Map, context: &str, allowed: &[&str]) -> RResult<()> {
     Ok(())
 }
 
+/// The value of `T` that the string `v` names (script key `key`), or an error that
+/// lists the allowed names.
+pub fn word<T: crate::names::Named>(v: &Dynamic, key: &str) -> RResult<T> {
+    match v.clone().into_string().ok().as_deref().and_then(T::parse) {
+        Some(t) => Ok(t),
+        None => err(format!("`{key}` must be {}, got {v}", T::allowed())),
+    }
+}
+
 /// A number (INT or FLOAT) as f64.
 pub fn as_f64(v: &Dynamic, name: &str) -> RResult<f64> {
     if let Some(f) = v.clone().try_cast::<f64>() {
@@ -102,6 +111,9 @@ pub fn f64_req(map: &Map, key: &str, context: &str) -> RResult<f64> {
 
 /// The SI unit of a map key of the scripting API, for error messages (`""` when unknown).
 pub fn unit_of(key: &str) -> &'static str {
+    if let Some(k) = crate::settings::key(key) {
+        return k.unit;
+    }
     match key {
         "young" | "yield_stress" | "hardening" => "Pa",
         "density" => "kg/m³",

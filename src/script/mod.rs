@@ -722,7 +722,7 @@ fn total_stage_times<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String
 fn total_retry_causes<'a>(scenes: impl Iterator<Item = &'a Scene>) -> Vec<(String, u64)> {
     let mut out = Vec::new();
     for s in scenes {
-        for (cause, n) in &s.retry_causes {
+        for (cause, n) in &s.step_size.retry_causes {
             crate::scene::tally(&mut out, cause, *n);
         }
     }

@@ -761,29 +761,32 @@ fn failed_step_is_retried_with_half_the_step_and_grows_back() {
     // The retries are counted by cause for the run's summary: Newton, since it is the one
     // capped here (NLGS may add its own if a halved step ends unconverged).
     let newton = s
+        .step_size
         .retry_causes
         .iter()
         .find(|(c, _)| c == "Newton not converged")
         .map_or(0, |(_, n)| *n);
-    assert!(newton >= 1, "{:?}", s.retry_causes);
+    assert!(newton >= 1, "{:?}", s.step_size.retry_causes);
     assert_eq!(
-        s.retry_causes.iter().map(|(_, n)| n).sum::<u64>(),
-        s.retries_total,
+        s.step_size.retry_causes.iter().map(|(_, n)| n).sum::<u64>(),
+        s.step_size.retries_total,
         "{:?}",
-        s.retry_causes
+        s.step_size.retry_causes
     );
     // Each retry halves: dt = 3 ms / 2^retries exactly.
     assert_eq!(r.dt, 3e-3 / 2f64.powi(r.retries as i32));
-    assert_eq!(s.current_dt, r.dt);
+    assert_eq!(s.step_size.current_dt, r.dt);
     // Two easy steps later the step grows by 1.5 (if they are easy at the reduced size).
     let mut easy = true;
     for _ in 0..2 {
         easy &= s.step().unwrap().retries == 0;
     }
     if easy {
-        assert!(s.current_dt > r.dt && s.current_dt <= 1.5 * r.dt * (1.0 + 1e-12));
+        assert!(
+            s.step_size.current_dt > r.dt && s.step_size.current_dt <= 1.5 * r.dt * (1.0 + 1e-12)
+        );
     }
-    assert!(s.current_dt <= s.settings.dt);
+    assert!(s.step_size.current_dt <= s.settings.dt);
     assert_finite(&s, "retried");
 }
 

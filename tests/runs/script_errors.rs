@@ -129,7 +129,7 @@ fn unknown_map_key_lists_allowed_keys() {
         2,
         &[
             "case.rhai:1:9: unknown key `gravty` in scene(#{ … }) (did you mean `gravity`?)",
-            "allowed keys: cell, dt, theta,",
+            "allowed keys: name, cell, dt, dt_min,",
         ],
     );
     run_case("s.add_wall(#{ point: [0.0, 0.0], normal: [0.0, 1.0], mu: 0.3 });", &[]).expect(
@@ -567,7 +567,10 @@ fn body_contact_spacing_must_be_whole_quarter_cells() {
         )
         .expect(
             2,
-            &["case.rhai:1:9: `body_contact_spacing` must be 0.25, 0.5, … or 2 cells"],
+            &[
+                "case.rhai:1:9: parameter `body_contact_spacing` = ",
+                "allowed 0.25, 0.5, … or 2 cells (a whole number of quarter cells)",
+            ],
         );
     }
     run_text(
@@ -586,7 +589,7 @@ fn contact_solver_must_be_one_of_the_methods() {
         )
         .expect(
             2,
-            &["case.rhai:1:9: `contact_solver` must be \"nlgs\", \"newton\", \"auto\", \"mprgp\""],
+            &["case.rhai:1:9: `contact_solver` must be \"nlgs\", \"newton\", \"auto\" or \"mprgp\""],
         );
     }
     for good in ["nlgs", "newton", "auto", "mprgp"] {

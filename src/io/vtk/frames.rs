@@ -72,29 +72,14 @@ pub enum Precision {
     Float64,
 }
 
-impl Precision {
-    /// Script names, in the order of the allowed values in messages.
-    pub const NAMES: [(&'static str, Precision); 2] = [
+impl crate::names::Named for Precision {
+    const NAMES: &'static [(&'static str, Self)] = &[
         ("float32", Precision::Float32),
         ("float64", Precision::Float64),
     ];
+}
 
-    /// The precision called `name` (`"float32"`, `"float64"`).
-    pub fn parse(name: &str) -> Option<Precision> {
-        Self::NAMES
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, p)| *p)
-    }
-
-    /// The script name of this precision.
-    pub fn name(self) -> &'static str {
-        match self {
-            Precision::Float32 => "float32",
-            Precision::Float64 => "float64",
-        }
-    }
-
+impl Precision {
     /// `v` as a buffer of this precision (rounded to nearest for `Float32`).
     pub(super) fn buffer(self, v: Vec<f64>) -> IOBuffer {
         match self {

@@ -1,5 +1,6 @@
 //! Reading `.vtu` frames back (restart checks, post-processing, tests), values as `f64`.
 
+use crate::names::Named;
 use std::fs;
 use std::path::Path;
 

@@ -19,17 +19,13 @@ use super::maps::*;
 
 use super::{Every, ScriptScene, SharedRef};
 
-use crate::contact::BodyPairing;
-
 use crate::material::{LinearElastic, Material, Volumetric, VonMises};
 
 use crate::math::Vec2;
 
-use crate::mpm::Kinematics;
-
 use crate::output::Output;
 
-use crate::scene::{Scene, SolverSettings};
+use crate::scene::Scene;
 
 /// Token that ends the script after `--plan` printed the plan.
 pub const PLAN_DONE: &str = "mpmcd-plan-done";
@@ -71,31 +67,6 @@ const VON_MISES_KEYS: &[&str] = &[
     "volumetric",
     "yield_stress",
     "hardening",
-];
-
-const SCENE_KEYS: &[&str] = &[
-    "cell",
-    "dt",
-    "theta",
-    "flip",
-    "kinematics",
-    "newton_tolerance",
-    "newton_max_iterations",
-    "contact_tolerance",
-    "contact_max_iterations",
-    "contact_relaxation",
-    "contact_slop",
-    "contact_solver",
-    "body_contact",
-    "body_contact_spacing",
-    "points_per_cell",
-    "dt_min",
-    "dt_grow_after",
-    "ghost_penalty",
-    "ghost_hold",
-    "gravity",
-    "friction",
-    "name",
 ];
 
 const PACKING_KEYS: &[&str] = &[

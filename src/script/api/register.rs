@@ -3,6 +3,7 @@
 use rhai::{Dynamic, Engine, FnPtr, Map};
 
 use super::*;
+use crate::names::Named;
 use crate::script::maps::*;
 
 /// Registers the whole scripting API on `engine`: the types, then each group of
@@ -36,17 +37,15 @@ fn register_globals(engine: &mut Engine, shared: &SharedRef) {
     engine.register_get("young", |m: &mut MaterialHandle| m.0.elastic().young);
     engine.register_get("poisson", |m: &mut MaterialHandle| m.0.elastic().poisson);
     engine.register_get("volumetric", |m: &mut MaterialHandle| -> String {
-        match m.0.volumetric() {
-            Volumetric::Standard => "standard".into(),
-            Volumetric::FBar => "fbar".into(),
-        }
+        m.0.volumetric().name().into()
     });
 
     let sh = shared.clone();
     engine.register_fn("scene", move |m: Map| -> RResult<SceneHandle> {
         stop_for_params(&sh)?;
-        let (cell, settings, gravity, friction) = settings_from(&m)?;
-        let name = m.get("name").map(scene_name).transpose()?;
+        let spec = scene_spec(&m)?;
+        let settings = engine_result(spec.solver_settings())?;
+        let (cell, gravity, friction, name) = (spec.cell, spec.gravity(), spec.friction, spec.name);
         let mut b = sh
             .try_borrow_mut()
             .or_else(|_| err("scene(#{ … }) cannot be called from inside a step"))?;
@@ -247,10 +246,10 @@ fn register_scene_state(engine: &mut Engine) {
         with_scene(&h.sh, h.idx, |s| s.step_count as i64)
     });
     engine.register_get("dt", |h: &mut SceneHandle| {
-        with_scene(&h.sh, h.idx, |s| s.current_dt)
+        with_scene(&h.sh, h.idx, |s| s.step_size.current_dt)
     });
     engine.register_get("retries", |h: &mut SceneHandle| {
-        with_scene(&h.sh, h.idx, |s| s.retries_total as i64)
+        with_scene(&h.sh, h.idx, |s| s.step_size.retries_total as i64)
     });
     engine.register_get("cell", |h: &mut SceneHandle| {
         with_scene(&h.sh, h.idx, |s| s.grid.cell)
@@ -339,17 +338,7 @@ fn register_scene_state(engine: &mut Engine) {
     });
     engine.register_set("vtk_precision", |h: &mut SceneHandle, v: Dynamic| {
         use crate::io::vtk::Precision;
-        let name = v.clone().into_string().ok();
-        let Some(p) = name.as_deref().and_then(Precision::parse) else {
-            let allowed: Vec<String> = Precision::NAMES
-                .iter()
-                .map(|(n, _)| format!("\"{n}\""))
-                .collect();
-            return err(format!(
-                "`vtk_precision` must be {}, got {v}",
-                allowed.join(" or ")
-            ));
-        };
+        let p = word::<Precision>(&v, "vtk_precision")?;
         let set = with_state_mut(&h.sh, h.idx, "change vtk_precision", |st| {
             st.vtk_precision = p;
             st.output.as_mut().map(|o| o.set_vtk_precision(p))

@@ -3,8 +3,9 @@
 use rhai::{Dynamic, Map};
 
 use super::*;
-use crate::contact::ContactSolver;
+use crate::names::quoted;
 use crate::script::maps::*;
+use crate::settings::{self, Kind, SceneSpec};
 
 pub(super) fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
     let ctx = if plastic {
@@ -23,16 +24,7 @@ pub(super) fn material_from(map: &Map, plastic: bool) -> RResult<Material> {
     )?;
     let volumetric = match map.get("volumetric") {
         None => Volumetric::Standard,
-        Some(v) => match v.clone().into_string().ok().as_deref() {
-            Some("standard") => Volumetric::Standard,
-            Some("fbar") => Volumetric::FBar,
-            _ => {
-                return err(format!(
-                    "`volumetric` must be \"standard\" or \"fbar\" (cell-averaged volume \
-                     change against locking), got {v}"
-                ))
-            }
-        },
+        Some(v) => word::<Volumetric>(v, "volumetric")?,
     };
     let e = engine_result(LinearElastic::new(
         f64_req(map, "young", ctx)?,
@@ -73,101 +65,54 @@ pub(super) fn scene_name(v: &Dynamic) -> RResult<String> {
     Ok(n)
 }
 
-pub(super) fn settings_from(map: &Map) -> RResult<(f64, SolverSettings, Vec2, f64)> {
-    check_keys(map, "scene(#{ … })", SCENE_KEYS)?;
-    let d = SolverSettings::default();
-    let cell = f64_req(map, "cell", "scene(#{ … })")?;
-    let kin = match map.get("kinematics") {
-        None => d.kinematics,
-        Some(v) => match v.clone().into_string().ok().as_deref() {
-            Some("small") => Kinematics::Small,
-            Some("finite") => Kinematics::Finite,
-            _ => {
-                return err(format!(
-                    "`kinematics` must be \"small\" or \"finite\", got {v}"
-                ))
+/// `scene(#{ … })`'s map as a [`SceneSpec`]. Unknown keys, values of the wrong kind and
+/// missing required keys are refused with the key's name, unit and allowed values, all
+/// from the table `settings::KEYS`; the checked map then deserialises with serde.
+pub(super) fn scene_spec(map: &Map) -> RResult<SceneSpec> {
+    const CTX: &str = "scene(#{ … })";
+    let names: Vec<&str> = settings::KEYS.iter().map(|k| k.name).collect();
+    check_keys(map, CTX, &names)?;
+    let mut checked = Map::new();
+    for key in settings::KEYS {
+        let Some(v) = map.get(key.name) else {
+            if key.required {
+                return err(format!("{CTX} needs `{}` ({})", key.name, key.unit));
             }
-        },
-    };
-    let mut s = SolverSettings {
-        dt: f64_req(map, "dt", "scene(#{ … })")?,
-        theta: match map.get("theta") {
-            None => d.theta,
-            Some(v) if v.clone().into_string().ok().as_deref() == Some("auto") => None,
-            Some(v) => match as_f64(v, "theta") {
-                Ok(t) => Some(t),
+            continue;
+        };
+        let v = match key.kind {
+            Kind::Number => Dynamic::from_float(as_f64(v, key.name)?),
+            Kind::Count => Dynamic::from_int(usize_or(map, key.name, 0)? as i64),
+            Kind::Word { names } => {
+                let ns = names();
+                let w = v.clone().into_string().ok();
+                if !w.as_deref().is_some_and(|w| ns.contains(&w)) {
+                    return err(format!("`{}` must be {}, got {v}", key.name, quoted(&ns)));
+                }
+                v.clone()
+            }
+            Kind::NumberOr(word) if v.clone().into_string().ok().as_deref() == Some(word) => {
+                v.clone()
+            }
+            Kind::NumberOr(_) => match as_f64(v, key.name) {
+                Ok(x) => Dynamic::from_float(x),
                 Err(_) => {
                     return err(format!(
-                        "`theta` must be a number in [0.5, 1] or \"auto\", got {v}"
+                        "`{}` must be {}, got {v}",
+                        key.name,
+                        key.allowed().replace('`', "")
                     ))
                 }
             },
-        },
-        flip: f64_or(map, "flip", d.flip)?,
-        kinematics: kin,
-        newton_tolerance: f64_or(map, "newton_tolerance", d.newton_tolerance)?,
-        newton_max_iterations: usize_or(map, "newton_max_iterations", d.newton_max_iterations)?,
-        contact: d.contact,
-        points_per_cell: usize_or(map, "points_per_cell", d.points_per_cell)?,
-        dt_min: match map.get("dt_min") {
-            Some(v) => Some(as_f64(v, "dt_min")?),
-            None => d.dt_min,
-        },
-        dt_grow_after: usize_or(map, "dt_grow_after", d.dt_grow_after)?,
-        ghost_penalty: f64_or(map, "ghost_penalty", d.ghost_penalty)?,
-        ghost_hold: f64_or(map, "ghost_hold", d.ghost_hold)?,
-    };
-    s.contact.tolerance = f64_or(map, "contact_tolerance", d.contact.tolerance)?;
-    s.contact.max_iterations = usize_or(map, "contact_max_iterations", d.contact.max_iterations)?;
-    s.contact.relaxation = f64_or(map, "contact_relaxation", d.contact.relaxation)?;
-    s.contact.slop_cells = f64_or(map, "contact_slop", d.contact.slop_cells)?;
-    if map.contains_key("body_contact_spacing") {
-        // Markers lie a quarter cell apart: the spacing must be a whole number of them.
-        let cells = f64_or(map, "body_contact_spacing", 1.0)?;
-        let markers = (4.0 * cells).round();
-        if !(1.0..=8.0).contains(&markers) || (4.0 * cells - markers).abs() > 1e-9 {
-            return err(format!(
-                "`body_contact_spacing` must be 0.25, 0.5, … or 2 cells (a whole number of quarter cells), got {cells}"
-            ));
-        }
-        s.contact.body_marker_spacing = markers as usize;
-    }
-    if let Some(v) = map.get("body_contact") {
-        let name = v.clone().into_string().ok();
-        s.contact.pairing = match name.as_deref().and_then(BodyPairing::parse) {
-            Some(p) => p,
-            None => {
-                let allowed: Vec<String> = BodyPairing::NAMES
-                    .iter()
-                    .map(|(n, _)| format!("\"{n}\""))
-                    .collect();
-                return err(format!(
-                    "`body_contact` must be {}, got {v}",
-                    allowed.join(" or ")
-                ));
+            Kind::Vector => {
+                let p = as_vec2(v, key.name)?;
+                Dynamic::from_array(vec![Dynamic::from_float(p.x), Dynamic::from_float(p.y)])
             }
+            Kind::Text => Dynamic::from(scene_name(v)?),
         };
+        checked.insert(key.name.into(), v);
     }
-    if let Some(v) = map.get("contact_solver") {
-        let name = v.clone().into_string().ok();
-        s.contact.solver = match name.as_deref().and_then(ContactSolver::parse) {
-            Some(p) => p,
-            None => {
-                let allowed: Vec<String> = ContactSolver::NAMES
-                    .iter()
-                    .map(|(n, _)| format!("\"{n}\""))
-                    .collect();
-                return err(format!(
-                    "`contact_solver` must be {} (Gauss–Seidel alone, semismooth Newton, \
-                     Gauss–Seidel then Newton and MPRGP, or MPRGP), got {v}",
-                    allowed.join(", ")
-                ));
-            }
-        };
-    }
-    let gravity = vec2_or(map, "gravity", Vec2::zeros())?;
-    let friction = f64_or(map, "friction", 0.0)?;
-    Ok((cell, s, gravity, friction))
+    rhai::serde::from_dynamic(&Dynamic::from_map(checked)).or_else(|e| err(format!("{CTX}: {e}")))
 }
 
 pub(super) fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dynamic> {
