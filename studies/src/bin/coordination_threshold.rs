@@ -8,7 +8,7 @@
 //! the jamming point on the recorded (Φ, σ) curve and fits Zc, A and b per column
 //! (`fit_coordination_law`), and prints one table row per column.
 //!
-//!   cargo run --release --example coordination_threshold [OUT_DIR] [--analyse-only] [--set NAME=VALUE …]
+//!   cargo run --release -p mpmcd-studies --bin coordination_threshold -- [OUT_DIR] [--analyse-only] [--set NAME=VALUE …]
 //!
 //! OUT_DIR defaults to `out/coordination_threshold`; `--analyse-only` re-reads its
 //! `history.csv` without running; `--set` passes parameters to the script (e.g.

@@ -1,5 +1,7 @@
-//! Rust API example: one elastic disc squeezed between two rigid walls (the paper's §3),
-//! printing σyy against εyy. Run: cargo run --release --example squeeze_disc
+//! One elastic disc squeezed between two rigid walls (the paper's §3) through the Rust
+//! API, printing σyy against εyy, the wall time and the stage times.
+//! Run: cargo run --release -p mpmcd-studies --bin squeeze_disc -- [CELLS DT FLIP]
+//! (cells across the diameter, time step (s), FLIP fraction; default 30 1e-5 1).
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
 use mpmcd::wall::ConstantVelocity;

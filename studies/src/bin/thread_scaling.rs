@@ -3,7 +3,7 @@
 //! (23.7 µs), top wall at 2 m/s, as `scripts/compaction.rhai`) stepped on rayon pools of 1 and 2 threads, with the time of
 //! each stage from the scene's stage timers (`Scene::counters`).
 //!
-//!   cargo run --release --example thread_scaling -- [--count N] [--steps N] [--threads 1,2] [--out DIR]
+//!   cargo run --release -p mpmcd-studies --bin thread_scaling -- [--count N] [--steps N] [--threads 1,2] [--out DIR]
 //!
 //! Writes `thread_scaling.csv` (threads, stage, seconds per step (wall), speedup against
 //! 1 thread, and for the whole step the process CPU seconds per step) and

@@ -3,15 +3,15 @@
 //! one (N, seed) at a time.
 //!
 //!   cargo build --release
-//!   cargo run --release --example scaling -- [N ...] [--seeds 1,2,3] [--force]
+//!   cargo run --release -p mpmcd-studies --bin scaling -- [N ...] [--seeds 1,2,3] [--force]
 //!       [--runs DIR] [--figures DIR]
-//!   cargo run --release --example scaling -- --packing-only 3000 10000 [--seeds 1]
-//!   cargo run --release --example scaling -- --memory 300 [--steps 5]
+//!   cargo run --release -p mpmcd-studies --bin scaling -- --packing-only 3000 10000 [--seeds 1]
+//!   cargo run --release -p mpmcd-studies --bin scaling -- --memory 300 [--steps 5]
 //!
 //! For each N (default 100 300 1000) and seed (default 1) it times `PackingSpec::generate`
 //! at the script's defaults (2–4 mm, target fraction 0.9, frictionless preparation), then
 //! runs `mpmcd scripts/compaction.rhai --set count=N --set seed=S --set vtk_every=0
-//! --out RUNS/nN_sS --force` (the `mpmcd` binary next to this example, target/release)
+//! --out RUNS/nN_sS --force` (the `mpmcd` binary next to this program, target/release)
 //! and reads its `history.csv` and `run.json`. One row per (N, seed) goes to
 //! `FIGURES/scaling.csv` (default docs/figures), rewritten after each run; rows already
 //! there are skipped unless `--force`, so an interrupted study resumes. Columns:
@@ -319,12 +319,11 @@ fn time_packing(count: usize, seed: u64) -> mpmcd::Result<(f64, mpmcd::generate:
 
 fn mpmcd_binary() -> Result<PathBuf, String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    // target/<profile>/examples/scaling → target/<profile>/mpmcd
+    // target/<profile>/scaling → target/<profile>/mpmcd
     let bin = exe
         .parent()
-        .and_then(Path::parent)
         .map(|d| d.join(format!("mpmcd{}", std::env::consts::EXE_SUFFIX)))
-        .ok_or("no directory above the example")?;
+        .ok_or("no directory above this program")?;
     if bin.is_file() {
         Ok(bin)
     } else {
@@ -396,7 +395,7 @@ fn run_job(bin: &Path, runs: &Path, n: usize, seed: u64, packing_s: f64) -> Resu
 // ---------------------------------------------------------------- figure
 
 /// The embedded font of the library's plots (registered as `sans-serif`).
-static FONT_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT_TTF: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
 const COLOURS: [plotters::style::RGBColor; 3] = [
     plotters::style::RGBColor(31, 119, 180),

@@ -9,7 +9,7 @@
 //! - `gravity`: g = 10⁻¹² m/s² — the nodal body forces are assembled;
 //! - `all`: the three together.
 //!
-//!   cargo run --release --example effects_cost -- [--count N] [--steps N] [--reps N] [--out DIR]
+//!   cargo run --release -p mpmcd-studies --bin effects_cost -- [--count N] [--steps N] [--reps N] [--out DIR]
 //!
 //! One thread; the variants are measured in turn, `reps` rounds, and the median per-step
 //! time of each is reported, so that load on the machine affects all variants alike.

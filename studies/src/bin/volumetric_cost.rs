@@ -3,7 +3,7 @@
 //! volumetric strain, elastic and von Mises. Writes CSV to stdout: one row per run with
 //! the wall time per step and the time per call of the material (residual) and
 //! factorisation (assembly + Cholesky) stages, and Newton iterations per step.
-//! Run: cargo run --release --example volumetric_cost [cells across, default 24]
+//! Run: cargo run --release -p mpmcd-studies --bin volumetric_cost -- [cells across, default 24]
 use mpmcd::material::{LinearElastic, Material, Volumetric, VonMises};
 use mpmcd::math::Vec2;
 use mpmcd::pipeline::Stage;

@@ -4,12 +4,12 @@
 //! case (for the compaction a finer resolution run at that step alone), together with its
 //! wall and CPU time.
 //!
-//!   cargo build --release && cargo run --release --example accuracy -- [--quick] [--out DIR]
+//!   cargo build --release && cargo run --release -p mpmcd-studies --bin accuracy -- [--quick] [--out DIR]
 //!
 //! Run it from the repository root (it runs `scripts/*.rhai` by relative path).
 //! Options: `--quick` (a small grid, about a minute), `--out DIR` (default
-//! `out/accuracy`), `--bin PATH` (the mpmcd binary; default: next to this example's
-//! directory, i.e. `target/release/mpmcd`), `--threads N` (passed to mpmcd, default 2),
+//! `out/accuracy`), `--bin PATH` (the mpmcd binary; default: the one next to this
+//! program, i.e. `target/release/mpmcd`), `--threads N` (passed to mpmcd, default 2),
 //! `--case NAME` (only this case; repeatable), `--max-cells N` (leave out the resolutions
 //! above N, for a cheaper study: the reference is then the finest one left), `--time wall|cpu` (abscissa of the figures,
 //! default wall), `--replot` (no runs: redraw the figures from `DIR/accuracy.csv`, e.g.
@@ -343,10 +343,9 @@ fn main() {
     let mut max_cells = f64::INFINITY;
     let mut time = TimeAxis::Wall;
     let exe = std::env::current_exe().expect("path of this executable");
-    // target/release/examples/accuracy → target/release/mpmcd
+    // target/release/accuracy → target/release/mpmcd
     let mut bin = exe
         .parent()
-        .and_then(|p| p.parent())
         .map(|p| p.join("mpmcd"))
         .unwrap_or_else(|| PathBuf::from("mpmcd"));
     let mut args = std::env::args().skip(1);

@@ -4,7 +4,7 @@
 //! deep each body's boundary markers sink into its partners (the larger body's into the
 //! smaller one, and the other way), so that accuracy in dt can be traced to the contact.
 //!
-//! Run: cargo run --release --example contact_pairing -- PAIRING RATIO [COUNT CELLS
+//! Run: cargo run --release -p mpmcd-studies --bin contact_pairing -- PAIRING RATIO [COUNT CELLS
 //! FRICTION PHI_MAX OUT.csv], with PAIRING one_way | two_way and RATIO the time step in
 //! units of the explicit limit cell/c_p. Prints a one-line summary (steps, CPU time, mean
 //! sweeps per step, σ at Φ = 0.90 and 0.95, deepest overlaps in cells, overlap volume).

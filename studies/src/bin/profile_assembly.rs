@@ -1,5 +1,7 @@
-//! Rust API example: an assembly of discs in a box, compressed by the top wall; prints
-//! the stage times of a few steps. Run: cargo run --release --example profile_assembly -- 30 6
+//! Profile of an assembly: discs in a box compressed by the top wall (through the Rust
+//! API); prints per-step diagnostics (contacts, NLGS sweeps, V/V0 range) and the stage
+//! times per step. Run: cargo run --release -p mpmcd-studies --bin profile_assembly -- 30 6
+//! (arguments COUNT CELLS STEPS, default 30 6 20).
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::generate::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};

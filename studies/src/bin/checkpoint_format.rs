@@ -2,7 +2,7 @@
 //! discs of 2–4 mm, 6 cells across the mean diameter, 2×2 points per cell), in the
 //! checkpoint format (postcard) and, for comparison, as RON text of the same bodies,
 //! walls and contacts. Prints CSV: format,bytes,encode_s,decode_s.
-//! Run: cargo run --release --example checkpoint_format
+//! Run: cargo run --release -p mpmcd-studies --bin checkpoint_format
 use std::path::Path;
 use std::time::Instant;
 

@@ -3,7 +3,7 @@
 //! for μ = 0, 0.1, 0.3, 0.5, 1 and seeds 1–3. Prints a Markdown table of Φ0 per seed,
 //! its mean and sample standard deviation, and the preparation cost.
 //!
-//! `cargo run --release --example prep_friction [count] [seeds]`
+//! `cargo run --release -p mpmcd-studies --bin prep_friction -- [count] [seeds]`
 
 use mpmcd::generate::PackingSpec;
 
