@@ -1,8 +1,8 @@
 //! The uniaxial compaction box of the paper's §4 built from a generated packing: every disc
 //! a body of one material, four frictionless walls on the packing's box, and the top wall
 //! (the punch) moving down at a given speed. `scripts/compaction.rhai` builds the same
-//! scene through the script API; the benches and examples that time the default
-//! compaction build it here, so they all measure one scene.
+//! scene through the script API; the benches and the studies (`studies/`) that time the
+//! default compaction build it here, so they all measure one scene.
 
 use crate::generate::{mean_diameter, Packing};
 use crate::material::Material;

@@ -341,7 +341,7 @@ impl Scene {
 
 impl Scene {
     /// Takes `steps` steps and returns their mean wall time per step and per stage, for
-    /// benches and examples; resets the stage timers first (`counters`).
+    /// benches and studies; resets the stage timers first (`counters`).
     pub fn timed_steps(&mut self, steps: usize) -> crate::Result<StepTimes> {
         self.counters = Counters::default();
         let t0 = std::time::Instant::now();
