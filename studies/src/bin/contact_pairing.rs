@@ -19,6 +19,7 @@ use mpmcd::contact::BodyPairing;
 use mpmcd::generate::packing::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
+use mpmcd::names::Named;
 use mpmcd::SolverSettings;
 use std::io::Write;
 
