@@ -174,15 +174,11 @@ fn default_slop_cells() -> f64 {
 impl Default for ContactSettings {
     fn default() -> Self {
         ContactSettings {
-            // 1e-4 of the largest free velocity: at the compaction's 2 m/s that is a gap
-            // error of 1e-9 m per step (1e-6 cell) and a force error of ~1e-5 of the wall
-            // force; 1e-6 kept dense packings at the iteration cap in half the steps.
+            // Relative to the largest free velocity (docs/decisions.md, "Contact tolerance
+            // and iteration cap", has the measurements behind both values).
             tolerance: 1e-4,
-            // Long steps make the contact problem stiff (W mixes the rigid modes, 1/m,
-            // with the deformation, 1/(θh)²K): the 30-disc compaction at 0.2 m/s and
-            // 195× the explicit limit needs 2100 sweeps per step on average; with a cap of
-            // 2000, 17 steps were retried at a smaller dt (319 steps, 28 s), with 8000, 8
-            // (171 steps, 22 s).
+            // Long steps make the contact problem stiff: W mixes the rigid modes (1/m)
+            // with the deformation (1/(θh)²K).
             max_iterations: 8000,
             relaxation: 1.0,
             gap_cells: 0.1,
