@@ -36,7 +36,7 @@
 //! contacts than frictionless ones, so they jam looser; the values measured against μ
 //! are in the accuracy notes of the documentation.
 
-use super::relax::{
+use super::soft::{
     near_pairs, Compressible, Outcome, Overlaps, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
 };
 use std::collections::HashMap;
@@ -299,7 +299,3 @@ impl Compressible for Dem {
         (Outcome::Capped, DEM_MAX_ITER)
     }
 }
-
-#[cfg(test)]
-#[path = "friction_tests.rs"]
-mod tests;

@@ -1,8 +1,8 @@
 //! Tests of the frictional preparation.
 
 use super::*;
-use crate::generate::packing::{PackingInfo, PackingSpec};
-use crate::generate::relax::{compress, finish, start, Compressible, Outcome, Relax, FREE_OVERLAP};
+use crate::generate::friction::K_T_RATIO;
+use crate::generate::soft::FREE_OVERLAP;
 
 fn spec(count: usize, seed: u64, mu: f64) -> PackingSpec {
     PackingSpec {

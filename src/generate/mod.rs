@@ -5,10 +5,13 @@
 //! fraction" in [2, 4] mm, prepared by DEM). It is pure geometry and knows nothing of the
 //! MPM engine. All lengths are in metres.
 
+mod cells;
 mod diameters;
 mod friction;
 pub mod packing;
+mod protocol;
 mod relax;
+mod soft;
 
 pub use packing::{
     diameter_cdf, diameter_quantile, mean_diameter, sample_diameters, Disc, Other, Packing,

@@ -49,10 +49,16 @@ use crate::error::{check_range, Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use super::cells::CellGrid;
 pub use super::diameters::{diameter_cdf, diameter_quantile, mean_diameter, sample_diameters};
-use super::relax::{generate, CellGrid, PHI_ISOTROPIC_MAX, PHI_RSA};
 
-/// What to generate. Lengths in metres.
+/// Packing fraction of the RSA start (-). Far below the RSA saturation of ≈ 0.55.
+pub(super) const PHI_RSA: f64 = 0.35;
+
+/// Largest fraction reached by isotropic compression when a width is imposed (-).
+pub(super) const PHI_ISOTROPIC_MAX: f64 = 0.75;
+
+/// What to generate ([`PackingSpec::generate`]). Lengths in metres.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PackingSpec {
     /// Number of discs (≥ 1).
@@ -146,17 +152,6 @@ impl PackingSpec {
             }
         }
         Ok(())
-    }
-
-    /// Generates the packing (see the module docs for the protocol).
-    pub fn generate(&self) -> Result<Packing> {
-        self.generate_with_info().map(|(p, _)| p)
-    }
-
-    /// Generates the packing and reports how the preparation went.
-    pub fn generate_with_info(&self) -> Result<(Packing, PackingInfo)> {
-        self.validate()?;
-        generate(self)
     }
 
     pub(super) fn phi_rsa(&self) -> f64 {
@@ -475,7 +470,3 @@ impl Packing {
         Ok(p)
     }
 }
-
-#[cfg(test)]
-#[path = "packing_tests.rs"]
-mod tests;

@@ -1,7 +1,7 @@
 //! Tests of the packing generator.
 
 use super::*;
-use crate::generate::relax::{Outcome, Relax};
+use crate::generate::packing::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::OnceLock;
