@@ -6,12 +6,12 @@ use std::sync::atomic::Ordering;
 
 use rhai::{Dynamic, FnPtr, Map, NativeCallContext};
 
-use super::api::{
-    closed, plan_details, print_plan, with_output, with_scene, with_scene_mut, SceneHandle, BUSY,
-    PLAN_DONE,
-};
 use super::errors::in_callback;
+use super::handles::{
+    closed, with_output, with_scene, with_scene_mut, SceneHandle, BUSY, PLAN_DONE,
+};
 use super::maps::*;
+use super::plan::{plan_details, print_plan};
 use super::{Progress, ScriptError, SharedRef};
 use crate::run::{drive, save_last_good_state, Experiment};
 

@@ -6,8 +6,10 @@
 mod api;
 mod driver;
 mod errors;
+mod handles;
 pub mod maps;
 mod params;
+mod plan;
 
 pub use params::{list_params, ParamInfo, ParamList};
 
@@ -673,7 +675,7 @@ fn run_with(
         }
         Err(e) => {
             if let EvalAltResult::ErrorTerminated(tok, _) = errors::innermost(&e) {
-                if tok.to_string() == api::PLAN_DONE {
+                if tok.to_string() == handles::PLAN_DONE {
                     return Ok(Outcome::Planned);
                 }
                 if tok.to_string() == INTERRUPTED && sh.failure.is_none() {

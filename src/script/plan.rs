@@ -1,6 +1,7 @@
 //! The effects plan as `--plan` and run.ron show it.
 
-use super::*;
+use super::ScriptScene;
+use crate::scene::Scene;
 
 pub(in crate::script) fn plan_details(s: &Scene) -> Vec<(String, String)> {
     let mut d = s.plan().describe();

@@ -1,21 +1,19 @@
-//! The scripting API: the handles a script holds, the keys its maps may carry, and the
-//! access to the shared run state; the functions themselves are registered by group
-//! ([`register`]).
+//! The scripting API: the keys its maps may carry and the functions a script calls,
+//! registered by group ([`register`]). The handles a script holds and the access to the
+//! shared run state through them are in `script::handles`.
 
 mod analysis;
-mod plan;
 mod plot;
 mod register;
 mod settings;
 
 use super::driver::run_until;
+use super::handles::*;
+use super::plan::print_plan;
 use analysis::*;
-pub(super) use plan::{plan_details, print_plan};
 use plot::*;
 pub use register::register;
 use settings::*;
-
-use super::maps::*;
 
 use super::{Every, ScriptScene, SharedRef};
 
@@ -27,40 +25,7 @@ use crate::math::Vec2;
 
 use crate::mpm::Kinematics;
 
-use crate::output::Output;
-
 use crate::scene::{Scene, SolverSettings};
-
-/// Token that ends the script after `--plan` printed the plan.
-pub const PLAN_DONE: &str = "mpmcd-plan-done";
-
-/// A material built by `elastic(…)` or `von_mises(…)`.
-#[derive(Clone)]
-pub struct MaterialHandle(pub Material);
-
-/// A scene of the script (`scene(…)`); also the `st` passed to observers.
-#[derive(Clone)]
-pub struct SceneHandle {
-    pub(super) sh: SharedRef,
-    /// Index in `Shared::scenes`.
-    pub(super) idx: usize,
-}
-
-/// A wall of a scene.
-#[derive(Clone)]
-pub struct WallHandle {
-    sh: SharedRef,
-    scene: usize,
-    id: usize,
-}
-
-/// A body of a scene.
-#[derive(Clone)]
-pub struct BodyHandle {
-    sh: SharedRef,
-    scene: usize,
-    id: usize,
-}
 
 const ELASTIC_KEYS: &[&str] = &["young", "poisson", "density", "volumetric"];
 
@@ -134,90 +99,3 @@ const PLOT_KEYS: &[&str] = &[
 const SERIES_KEYS: &[&str] = &["label", "x", "y", "style"];
 
 const PACKING_PLOT_KEYS: &[&str] = &["file", "title"];
-
-pub(super) const BUSY: &str = "the scene is busy (called from inside a step)";
-
-pub(super) fn with_scene<T>(sh: &SharedRef, idx: usize, f: impl FnOnce(&Scene) -> T) -> RResult<T> {
-    let b = sh.try_borrow().or_else(|_| err(BUSY))?;
-    Ok(f(&b.scenes[idx].scene))
-}
-
-/// Why a finished scene cannot do `what`.
-pub(super) fn closed<T>(st: &ScriptScene, what: &str) -> RResult<T> {
-    err(format!(
-        "{} has finished (a later scene(#{{ … }}) was started), so it cannot {what}; its \
-         results can still be read (s.history(…), properties)",
-        st.label()
-    ))
-}
-
-pub(super) fn with_scene_mut<T>(
-    sh: &SharedRef,
-    idx: usize,
-    f: impl FnOnce(&mut Scene) -> RResult<T>,
-) -> RResult<T> {
-    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
-    let st = &mut b.scenes[idx];
-    if st.closed {
-        return closed(st, "be changed");
-    }
-    f(&mut st.scene)
-}
-
-/// The open scene `idx` for a change of its observers or closures.
-pub(super) fn with_state_mut<T>(
-    sh: &SharedRef,
-    idx: usize,
-    what: &str,
-    f: impl FnOnce(&mut ScriptScene) -> T,
-) -> RResult<T> {
-    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
-    let st = &mut b.scenes[idx];
-    if st.closed {
-        return closed(st, what);
-    }
-    Ok(f(st))
-}
-
-/// The scene's output directory, created on first use (the run's directory for an
-/// unnamed scene, `<out>/<name>/` for a named one).
-pub(super) fn with_output<T>(
-    sh: &SharedRef,
-    idx: usize,
-    f: impl FnOnce(&mut Output, &Scene) -> crate::Result<T>,
-) -> RResult<T> {
-    let mut b = sh.try_borrow_mut().or_else(|_| err(BUSY))?;
-    let b = &mut *b;
-    if b.opts.plan_only {
-        // `--plan`: the scene as built when the first output is asked for is the plan.
-        print_plan(&b.scenes[idx], None);
-        return super::terminate(PLAN_DONE);
-    }
-    if b.scenes[idx].closed {
-        return closed(&b.scenes[idx], "write output");
-    }
-    if b.scenes[idx].output.is_none() {
-        // A directory that cannot be used (not empty, not a directory, not allowed) is
-        // the command line's or the script's error; a full disk fails the run.
-        let prepared = b.prepare_root();
-        full_disk_fails_run(b, prepared)?;
-        // In the scene's folder; on `--resume`, the interrupted run's, reopened.
-        let opened = super::open_output(b, idx);
-        let mut out = full_disk_fails_run(b, opened)?;
-        out.write_contacts = b.scenes[idx].write_contacts;
-        engine_result(out.set_vtk_precision(b.scenes[idx].vtk_precision))?;
-        b.scenes[idx].output = Some(out);
-    }
-    let st = &mut b.scenes[idx];
-    let written = f(st.output.as_mut().expect("created"), &st.scene);
-    super::output_result(b, written)
-}
-
-/// [`super::output_result`] for a full disk or quota, [`engine_result`] for any other
-/// error (a script error).
-pub(super) fn full_disk_fails_run<T>(b: &mut super::Shared, r: crate::Result<T>) -> RResult<T> {
-    match r {
-        Err(e) if e.is_storage_full() => super::output_result(b, Err(e)),
-        other => engine_result(other),
-    }
-}
