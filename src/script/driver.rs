@@ -12,6 +12,7 @@ use super::handles::{
 };
 use super::maps::*;
 use super::plan::{plan_details, print_plan};
+use super::resume;
 use super::{Progress, ScriptError, SharedRef};
 use crate::run::{drive, save_last_good_state, Experiment};
 
@@ -105,7 +106,7 @@ pub(super) fn run_until(ctx: NativeCallContext, h: &mut SceneHandle, pred: FnPtr
         }
     }
     // `--resume`: the checkpointed state replaces the scene (or this stage is over).
-    if engine_result(super::at_run_until(&sh, idx))? {
+    if engine_result(resume::at_run_until(&sh, idx))? {
         return Ok(());
     }
     // The progress bar names the scene when there are several or it has a name.
@@ -199,7 +200,7 @@ impl Experiment for ScriptRun<'_, '_> {
         let step = with_scene(sh, idx, |s| s.step_count)?;
         let _ = with_output(sh, idx, |o, s| o.write_vtk(s));
         let dir = sh.borrow().out_dir.display().to_string();
-        let saved = match super::write_checkpoint(sh, idx, false) {
+        let saved = match resume::write_checkpoint(sh, idx, false) {
             Ok(()) => format!("; continue it with `mpmcd --resume {dir}`"),
             Err(e) => format!("; the checkpoint could not be written: {e}"),
         };
@@ -213,7 +214,7 @@ impl Experiment for ScriptRun<'_, '_> {
     /// (evaluated at the start of the step).
     fn before_step(&mut self) -> RResult<()> {
         let (sh, idx) = (&self.sh, self.idx);
-        let written = super::maybe_checkpoint(sh, idx);
+        let written = resume::maybe_checkpoint(sh, idx);
         super::output_result(&mut sh.borrow_mut(), written)?;
         let motions: Vec<(usize, FnPtr)> = sh.borrow().scenes[idx].motions.clone();
         if motions.is_empty() {
@@ -286,7 +287,7 @@ impl Experiment for ScriptRun<'_, '_> {
 
     fn finish(&mut self) -> RResult<()> {
         with_output(&self.sh, self.idx, |o, _| o.flush())?;
-        let written = super::write_checkpoint(&self.sh, self.idx, true);
+        let written = resume::write_checkpoint(&self.sh, self.idx, true);
         super::output_result(&mut self.sh.borrow_mut(), written)
     }
 }

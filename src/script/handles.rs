@@ -5,7 +5,9 @@
 
 use super::maps::*;
 use super::plan::print_plan;
-use super::{open_output, output_result, terminate, ScriptScene, Shared, SharedRef};
+use super::resume::open_output;
+use super::state::{output_result, ScriptScene, Shared, SharedRef};
+use super::terminate;
 use crate::material::Material;
 use crate::output::Output;
 use crate::scene::Scene;
