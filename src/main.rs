@@ -232,27 +232,8 @@ fn plan_resume(dir: &Path) -> Result<ResumePlan, ScriptError> {
 }
 
 fn run() -> Result<(), ScriptError> {
-    let cli = Cli::try_parse().map_err(|e| {
-        if matches!(
-            e.kind(),
-            clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
-        ) {
-            print!("{e}");
-            std::process::exit(0);
-        }
-        let text = e.to_string();
-        let text = text.trim_end();
-        ScriptError::Usage(text.strip_prefix("error: ").unwrap_or(text).to_string())
-    })?;
-    let mut sets = Vec::new();
-    for s in &cli.sets {
-        let Some((k, v)) = s.split_once('=') else {
-            return Err(ScriptError::Usage(format!(
-                "--set {s}: expected NAME=VALUE"
-            )));
-        };
-        sets.push((k.trim().to_string(), v.to_string()));
-    }
+    let cli = parse_cli()?;
+    let mut sets = parse_sets(&cli.sets)?;
     let limits = Limits {
         max_operations: cli.max_operations,
         max_call_levels: cli.max_call_levels,
@@ -306,18 +287,70 @@ fn run() -> Result<(), ScriptError> {
         limits,
         threads,
     };
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        // A second Ctrl-C while the first is being handled ends the process at once.
-        let _ = ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        });
+    let interrupt = interrupt_on_ctrlc();
+    let (bar, sink) = progress_display(&cli);
+    let result = if resume.is_some() {
+        script::resume(opts, sink, interrupt)
+    } else {
+        script::run(opts, sink, interrupt)
+    };
+    bar.finish_and_clear();
+    let outcome = result?;
+    if !cli.quiet {
+        print_outcome(outcome);
     }
-    // On a terminal a progress bar; otherwise (Slurm, nohup, CI logs) a plain status
-    // line every few seconds.
+    Ok(())
+}
+
+/// The command line; `--help` and `--version` print and exit with status 0, any other
+/// error is a usage error (exit status 2) with clap's message.
+fn parse_cli() -> Result<Cli, ScriptError> {
+    Cli::try_parse().map_err(|e| {
+        if matches!(
+            e.kind(),
+            clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion
+        ) {
+            print!("{e}");
+            std::process::exit(0);
+        }
+        let text = e.to_string();
+        let text = text.trim_end();
+        ScriptError::Usage(text.strip_prefix("error: ").unwrap_or(text).to_string())
+    })
+}
+
+/// The `--set NAME=VALUE` pairs as (name, value), the name trimmed.
+fn parse_sets(sets: &[String]) -> Result<Vec<(String, String)>, ScriptError> {
+    let mut out = Vec::new();
+    for s in sets {
+        let Some((k, v)) = s.split_once('=') else {
+            return Err(ScriptError::Usage(format!(
+                "--set {s}: expected NAME=VALUE"
+            )));
+        };
+        out.push((k.trim().to_string(), v.to_string()));
+    }
+    Ok(out)
+}
+
+/// The flag that Ctrl-C sets (the run stops at the end of the step); a second Ctrl-C
+/// while the first is being handled ends the process at once (exit status 130).
+fn interrupt_on_ctrlc() -> Arc<AtomicBool> {
+    let interrupt = Arc::new(AtomicBool::new(false));
+    let flag = interrupt.clone();
+    let _ = ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    });
+    interrupt
+}
+
+/// How the run's progress is shown: on a terminal a progress bar (returned, to be
+/// cleared at the end; script `print`/`debug` lines are written with it cleared);
+/// otherwise (Slurm, nohup, CI logs) a plain status line every few seconds; nothing with
+/// `--quiet` or `--plan`. Returns the bar and the sink that the run reports to.
+fn progress_display(cli: &Cli) -> (ProgressBar, Box<dyn FnMut(&Progress)>) {
     let batch = !cli.quiet && !cli.plan && !std::io::stderr().is_terminal();
     let bar = if cli.quiet || cli.plan || batch {
         ProgressBar::hidden()
@@ -332,7 +365,6 @@ fn run() -> Result<(), ScriptError> {
         b
     };
     {
-        // Script `print`/`debug` lines are written with the bar cleared.
         let b = bar.clone();
         script::set_line_guard(move |write| b.suspend(write));
     }
@@ -358,44 +390,40 @@ fn run() -> Result<(), ScriptError> {
             p.message
         ));
     });
-    let result = if resume.is_some() {
-        script::resume(opts, sink, interrupt)
-    } else {
-        script::run(opts, sink, interrupt)
-    };
-    bar.finish_and_clear();
-    match result? {
+    (bar, sink)
+}
+
+/// The summary of a finished run: the share of each stage in the time, the retried step
+/// attempts by cause, the steps and the output directory.
+fn print_outcome(outcome: Outcome) {
+    match outcome {
         Outcome::Finished {
             steps,
             out_dir,
             stages,
             retries,
         } => {
-            if !cli.quiet {
-                let total: f64 = stages.iter().map(|(_, t)| t).sum();
-                if total > 0.0 {
-                    let parts: Vec<String> = stages
-                        .iter()
-                        .map(|(n, t)| format!("{n} {:.0}%", 100.0 * t / total))
-                        .collect();
-                    println!("time per stage: {}", parts.join(", "));
-                }
-                if !retries.is_empty() {
-                    let n: u64 = retries.iter().map(|(_, n)| n).sum();
-                    let parts: Vec<String> =
-                        retries.iter().map(|(c, n)| format!("{c} {n}")).collect();
-                    println!(
-                        "step attempts retried with a smaller dt: {n} ({})",
-                        parts.join(", ")
-                    );
-                }
-                match out_dir {
-                    Some(d) => println!("done: {steps} steps, output in {}", d.display()),
-                    None => println!("done: {steps} steps"),
-                }
+            let total: f64 = stages.iter().map(|(_, t)| t).sum();
+            if total > 0.0 {
+                let parts: Vec<String> = stages
+                    .iter()
+                    .map(|(n, t)| format!("{n} {:.0}%", 100.0 * t / total))
+                    .collect();
+                println!("time per stage: {}", parts.join(", "));
+            }
+            if !retries.is_empty() {
+                let n: u64 = retries.iter().map(|(_, n)| n).sum();
+                let parts: Vec<String> = retries.iter().map(|(c, n)| format!("{c} {n}")).collect();
+                println!(
+                    "step attempts retried with a smaller dt: {n} ({})",
+                    parts.join(", ")
+                );
+            }
+            match out_dir {
+                Some(d) => println!("done: {steps} steps, output in {}", d.display()),
+                None => println!("done: {steps} steps"),
             }
         }
         Outcome::Planned => {}
     }
-    Ok(())
 }
