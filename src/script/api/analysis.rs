@@ -150,7 +150,7 @@ pub(super) fn fit_free_keys(
 /// Returns a map with the fitted values, and `model_phi`/`model_stress`/`paper_stress`
 /// arrays (the fitted and the paper's model on the recorded Φ beyond jamming) to plot.
 pub(super) fn fit_compaction(h: &mut SceneHandle, m: Map) -> RResult<Map> {
-    use crate::analysis::{CompactionCurve, ElasticFitSpec, ElasticModel, FitReport, PlasticModel};
+    use crate::analysis::{CompactionCurve, ElasticFitSpec, ElasticModel, FitReport};
     check_keys(&m, "fit_compaction(#{ … })", FIT_KEYS)?;
     let file = m
         .get("file")
@@ -199,40 +199,32 @@ pub(super) fn fit_compaction(h: &mut SceneHandle, m: Map) -> RResult<Map> {
     with_output(&h.sh, h.idx, move |o, _| {
         rep2.save(o.path_inside(&out_file)?)
     })?;
+    Ok(fit_results(&rep, &curve, young, poisson, plastic))
+}
+
+/// The map that `fit_compaction` returns: the jamming point, the fitted constants with
+/// their standard errors, and the fitted and the paper's model on the recorded Φ beyond
+/// jamming (`model_curves`); `plastic`: (σ_y, hardening) of a plastic fit.
+fn fit_results(
+    rep: &crate::analysis::FitReport,
+    curve: &crate::analysis::CompactionCurve,
+    young: f64,
+    poisson: f64,
+    plastic: Option<(f64, f64)>,
+) -> Map {
     let mut out = Map::new();
     let put = |out: &mut Map, k: &str, v: f64| {
         out.insert(k.into(), Dynamic::from(v));
     };
-    let (mut model_phi, mut model_stress, mut paper_stress) =
-        (Array::new(), Array::new(), Array::new());
-    if let Some(j) = rep.jamming {
-        put(&mut out, "phi_c", j.phi_c);
-        put(&mut out, "sigma_c", j.sigma_c);
-        out.insert("jamming_index".into(), Dynamic::from(j.index as i64));
-        let law = rep.coordination.map(|c| c.law());
-        let fitted_e = rep.elastic.as_ref().map(|f| f.model);
-        let fitted_p = rep.plastic.as_ref().map(|f| f.model);
-        let paper_p = plastic.map(|(sy, hh)| {
-            PlasticModel::from_elastic(ElasticModel::paper(young, poisson), sy, hh, j.phi_c)
-        });
-        for k in (j.index + 1)..curve.phi.len() {
-            let phi = curve.phi[k];
-            // Z from the fitted Eq. 17 law when there is one, else the recorded Z.
-            let z = law.map(|l| l.z(phi)).unwrap_or(curve.coordination[k]);
-            let fitted = match (fitted_e, fitted_p) {
-                (Some(e), _) => e.stress(phi, z),
-                (None, Some(p)) => p.stress(phi, z),
-                _ => f64::NAN,
-            };
-            let paper = match paper_p {
-                Some(p) => p.stress(phi, z),
-                None => ElasticModel::paper(young, poisson).stress(phi, z),
-            };
-            model_phi.push(Dynamic::from(phi));
-            model_stress.push(Dynamic::from(fitted));
-            paper_stress.push(Dynamic::from(paper));
+    let (model_phi, model_stress, paper_stress) = match rep.jamming {
+        Some(j) => {
+            put(&mut out, "phi_c", j.phi_c);
+            put(&mut out, "sigma_c", j.sigma_c);
+            out.insert("jamming_index".into(), Dynamic::from(j.index as i64));
+            model_curves(rep, curve, &j, young, poisson, plastic)
         }
-    }
+        None => (Array::new(), Array::new(), Array::new()),
+    };
     if let Some(z) = rep.z_c {
         put(&mut out, "z_c", z);
     }
@@ -266,5 +258,46 @@ pub(super) fn fit_compaction(h: &mut SceneHandle, m: Map) -> RResult<Map> {
     out.insert("model_phi".into(), Dynamic::from(model_phi));
     out.insert("model_stress".into(), Dynamic::from(model_stress));
     out.insert("paper_stress".into(), Dynamic::from(paper_stress));
-    Ok(out)
+    out
+}
+
+/// The fitted model's stress (NaN without a fit) and the paper's (plastic with the
+/// paper's elastic constants when `plastic` gives (σ_y, hardening), else elastic) at each
+/// recorded Φ after jamming point `j`, with Z from the fitted Eq. 17 law when there is
+/// one: (Φ, fitted, paper).
+fn model_curves(
+    rep: &crate::analysis::FitReport,
+    curve: &crate::analysis::CompactionCurve,
+    j: &crate::analysis::Jamming,
+    young: f64,
+    poisson: f64,
+    plastic: Option<(f64, f64)>,
+) -> (Array, Array, Array) {
+    use crate::analysis::{ElasticModel, PlasticModel};
+    let (mut model_phi, mut model_stress, mut paper_stress) =
+        (Array::new(), Array::new(), Array::new());
+    let law = rep.coordination.map(|c| c.law());
+    let fitted_e = rep.elastic.as_ref().map(|f| f.model);
+    let fitted_p = rep.plastic.as_ref().map(|f| f.model);
+    let paper_p = plastic.map(|(sy, hh)| {
+        PlasticModel::from_elastic(ElasticModel::paper(young, poisson), sy, hh, j.phi_c)
+    });
+    for k in (j.index + 1)..curve.phi.len() {
+        let phi = curve.phi[k];
+        // Z from the fitted Eq. 17 law when there is one, else the recorded Z.
+        let z = law.map(|l| l.z(phi)).unwrap_or(curve.coordination[k]);
+        let fitted = match (fitted_e, fitted_p) {
+            (Some(e), _) => e.stress(phi, z),
+            (None, Some(p)) => p.stress(phi, z),
+            _ => f64::NAN,
+        };
+        let paper = match paper_p {
+            Some(p) => p.stress(phi, z),
+            None => ElasticModel::paper(young, poisson).stress(phi, z),
+        };
+        model_phi.push(Dynamic::from(phi));
+        model_stress.push(Dynamic::from(fitted));
+        paper_stress.push(Dynamic::from(paper));
+    }
+    (model_phi, model_stress, paper_stress)
 }
