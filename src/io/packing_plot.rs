@@ -163,6 +163,25 @@ fn render(
         .fold(0.0, f64::max);
     let ticks = ticks(if top > 0.0 { top } else { 1.0 });
     let max = *ticks.last().expect("at least two ticks");
+    draw_bodies(root, path, layout, outlines, &mpa, max)?;
+    // Walls, clipped to the data box shown.
+    draw_walls(root, path, layout, walls)?;
+    // Colour bar, its ticks and its label (MPa).
+    draw_colour_bar(root, path, title, &ticks, max)?;
+    root.present().map_err(e)
+}
+
+/// Each body's outline filled with the colour of its mean von Mises stress `mpa[k]`
+/// (MPa) on the scale 0 to `max`; grey when the stress is not finite.
+fn draw_bodies(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    path: &Path,
+    layout: &Layout,
+    outlines: &OutlineFrame,
+    mpa: &[f64],
+    max: f64,
+) -> Result<()> {
+    let e = |err| plot_err(path, err);
     for (k, poly) in outlines.polygons.iter().enumerate() {
         let px: Vec<(i32, i32)> = poly
             .iter()
@@ -188,7 +207,17 @@ fn render(
         ))
         .map_err(e)?;
     }
-    // Walls, clipped to the data box shown.
+    Ok(())
+}
+
+/// The walls' segments, clipped to the data box shown.
+fn draw_walls(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    path: &Path,
+    layout: &Layout,
+    walls: &WallFrame,
+) -> Result<()> {
+    let e = |err| plot_err(path, err);
     let (xa, ya) = (
         Axis {
             log: false,
@@ -211,7 +240,20 @@ fn render(
             .map_err(e)?;
         }
     }
-    // Colour bar, its ticks and its label (MPa).
+    Ok(())
+}
+
+/// The colour bar at the right (0 to `max` MPa), its `ticks` and its caption, below the
+/// title when there is one.
+fn draw_colour_bar(
+    root: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    ticks: &[f64],
+    max: f64,
+) -> Result<()> {
+    let e = |err| plot_err(path, err);
+    let w = PACKING_PLOT_SIZE.0 as i32;
     let (bx, by, bw, bh) = (w - BAR_STRIP + 30, 120 + title_offset(title), 32, 560);
     for k in 0..bh {
         let t = 1.0 - f64::from(k) / f64::from(bh - 1);
@@ -227,7 +269,7 @@ fn render(
         .into_font()
         .color(&BLACK)
         .pos(Pos::new(HPos::Left, VPos::Center));
-    for &t in &ticks {
+    for &t in ticks {
         let y = by + bh - ((t / max) * f64::from(bh)).round() as i32;
         root.draw(&PathElement::new(
             vec![(bx + bw, y), (bx + bw + 6, y)],
@@ -245,7 +287,7 @@ fn render(
         .map_err(e)?;
     root.draw(&Text::new("stress (MPa)", (bx - 10, by - 14), caption))
         .map_err(e)?;
-    root.present().map_err(e)
+    Ok(())
 }
 
 /// The extra offset of the colour bar below a title (px).
