@@ -15,7 +15,8 @@ pub fn register(engine: &mut Engine, shared: &SharedRef) {
     register_bodies(engine);
 }
 
-/// The types, `param`, the materials and `scene(…)`.
+/// The types, `param`, the materials and `scene(…)`. A registration table, one call per
+/// exposed function, so longer than a function usually is.
 fn register_globals(engine: &mut Engine, shared: &SharedRef) {
     engine.register_type_with_name::<MaterialHandle>("Material");
     engine.register_type_with_name::<SceneHandle>("Scene");
