@@ -131,7 +131,7 @@ pub(crate) struct Shared {
     /// Set while `run_until` steps: Ctrl-C then waits for the end of the step (where a
     /// checkpoint is written) instead of stopping script code at once.
     pub defer_interrupt: Arc<AtomicBool>,
-    /// Script operations since the engine last advanced (see [`Limits::max_operations`]).
+    /// Script operations since the engine last advanced (see [`super::Limits::max_operations`]).
     pub ops: Rc<Cell<u64>>,
     /// Where each closure of the script starts, by its function name (error messages).
     pub closures: std::collections::HashMap<String, Position>,
