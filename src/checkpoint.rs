@@ -36,9 +36,9 @@ use crate::io::run_info::{fnv1a64, RunInfo, RunStatus};
 use crate::material::Material;
 use crate::math::Vec2;
 use crate::mpm::BodySolver;
-use crate::pipeline::counters::{Counters, StepReport};
-use crate::pipeline::StepSize;
+use crate::scene::counters::{Counters, StepReport};
 use crate::scene::Scene;
+use crate::scene::StepSize;
 use crate::settings::SolverSettings;
 use crate::wall::Wall;
 

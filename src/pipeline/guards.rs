@@ -3,12 +3,12 @@
 //! step, stage, body and point or node; the step driver then retries the step with a
 //! smaller dt.
 
-use super::counters::Stage;
 use crate::body::Body;
 use crate::contact::Contact;
 use crate::error::{Error, Result};
 use crate::math::Vec2;
 use crate::mpm::BodySolver;
+use crate::scene::counters::Stage;
 use crate::scene::MAX_CELLS_PER_STEP;
 
 #[inline]

@@ -11,17 +11,15 @@
 //! `SolverSettings::dt_floor`; the step grows back by ×[`DT_GROWTH`] after
 //! `dt_grow_after` easy steps.
 
-pub mod counters;
 mod guards;
 mod plan;
 mod probe;
 pub mod stages;
-mod step_size;
 
-pub use counters::{Counters, Stage, StepReport, StepTimes};
+pub use crate::scene::counters::{Counters, Stage, StepReport, StepTimes};
+pub use crate::scene::{StepSize, DT_GROWTH};
 pub use plan::Plan;
 pub use probe::ContactProblem;
-pub use step_size::{StepSize, DT_GROWTH};
 
 use crate::names::Named;
 use std::time::Instant;

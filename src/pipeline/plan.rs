@@ -1,9 +1,9 @@
 //! The effects plan: which stages a step runs, decided from the scene alone
 //! (docs/design.md, "Effects plan").
 
-use super::counters::Stage;
 use crate::material::Volumetric;
 use crate::mpm::Kinematics;
+use crate::scene::counters::Stage;
 use crate::scene::Scene;
 
 /// Which effects a scene calls for; decided from the scene alone (docs/design.md, "Effects plan").

@@ -1,5 +1,6 @@
 //! The scene: grid, materials, bodies, walls and solver settings, with the state a step
-//! advances (see `pipeline` for the step itself, its plan and its counters).
+//! advances: its counters ([`counters`]) and its step-size controller ([`StepSize`]).
+//! The step itself, its stages and its plan are in `pipeline`.
 
 use std::collections::HashMap;
 
@@ -10,10 +11,13 @@ use crate::grid::Grid;
 use crate::material::Material;
 use crate::math::Vec2;
 use crate::mpm::{BodySolver, StepParams};
-use crate::pipeline::counters::{Counters, StepReport};
-use crate::pipeline::StepSize;
+pub mod counters;
+mod step_size;
+
 use crate::settings::SolverSettings;
 use crate::wall::Wall;
+use counters::{Counters, StepReport};
+pub use step_size::{StepSize, DT_GROWTH};
 
 /// Adds `v` to the entry `key` of a list of named totals, or appends it: the lists keep
 /// the order in which their keys were first met.

@@ -54,7 +54,7 @@ impl StepSize {
     /// An attempt failed for `cause` and is retried with a smaller step.
     pub fn retried(&mut self, cause: &str) {
         self.retries_total += 1;
-        crate::scene::tally(&mut self.retry_causes, cause, 1);
+        super::tally(&mut self.retry_causes, cause, 1);
     }
 
     /// The step failed at the floor `dt` (s): the next step starts from it.
