@@ -171,13 +171,38 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// The iterate of an MPRGP solve in the scaled variables, with its work vectors.
+struct Iterate {
+    /// x = D^{1/2} r.
+    x: Vec<f64>,
+    /// g = A x − b (scaled velocity).
+    g: Vec<f64>,
+    /// Free gradient φ.
+    phi: Vec<f64>,
+    /// Chopped gradient β.
+    beta: Vec<f64>,
+    /// Conjugate search direction.
+    p: Vec<f64>,
+    /// A p (or A β in a proportioning step).
+    ap: Vec<f64>,
+    /// Products with A so far.
+    iterations: usize,
+}
+
+/// What the solve has found so far: the last residual of the exact laws, whether it
+/// met the tolerance, and the iterate with the smallest residual.
+struct Track {
+    residual: f64,
+    converged: bool,
+    best: (Vec<f64>, f64),
+}
+
 impl Problem {
-    /// Solves the contact problem by MPRGP from `r` (warm start, stacked impulses in
-    /// N·s/m), at most `max_iterations` products with W in all. On return `r` holds the
-    /// converged iterate, or the one with the smallest residual (admissible: r_n ≥ 0,
-    /// |r_t| ≤ μ r_n of the Tresca update it was computed with).
-    pub fn mprgp(&self, r: &mut [f64], tolerance: f64, max_iterations: usize) -> Outcome {
-        let m = r.len();
+    /// The scaled QP of the problem with the bounds 0 ≤ x < ∞ (the tangents' are set by
+    /// [`Scaled::tresca_bounds`] before they are used), for `m` stacked impulses:
+    /// s = √diag W, b = −(u_free + bias)/s, and ᾱ = [`STEP`]/‖A‖ with ‖A‖ bounded by
+    /// Gershgorin's row sums.
+    fn scaled(&self, m: usize) -> Scaled<'_> {
         let d = self.dims;
         let s: Vec<f64> = self.diag.iter().map(|w| w.sqrt()).collect();
         let mut b = vec![0.0; m];
@@ -203,132 +228,69 @@ impl Problem {
             .copied()
             .fold(0.0, f64::max)
             .max(f64::MIN_POSITIVE);
-        let mut qp = Scaled {
+        Scaled {
             p: self,
             lo: vec![0.0; m],
             hi: vec![f64::INFINITY; m],
             b,
             alpha_bar: STEP / norm,
             s,
+        }
+    }
+
+    /// Solves the contact problem by MPRGP from `r` (warm start, stacked impulses in
+    /// N·s/m), at most `max_iterations` products with W in all. On return `r` holds the
+    /// converged iterate, or the one with the smallest residual (admissible: r_n ≥ 0,
+    /// |r_t| ≤ μ r_n of the Tresca update it was computed with).
+    pub fn mprgp(&self, r: &mut [f64], tolerance: f64, max_iterations: usize) -> Outcome {
+        let m = r.len();
+        let d = self.dims;
+        let mut qp = self.scaled(m);
+        let x: Vec<f64> = r.iter().zip(&qp.s).map(|(ri, si)| ri * si).collect();
+        let mut it = Iterate {
+            x,
+            g: vec![0.0; m],
+            phi: vec![0.0; m],
+            beta: vec![0.0; m],
+            p: vec![0.0; m],
+            ap: vec![0.0; m],
+            iterations: 0,
         };
-        let mut x: Vec<f64> = r.iter().zip(&qp.s).map(|(ri, si)| ri * si).collect();
-        let mut g = vec![0.0; m];
-        let mut phi = vec![0.0; m];
-        let mut beta = vec![0.0; m];
-        let mut p = vec![0.0; m];
-        let mut ap = vec![0.0; m];
-        let mut iterations = 0;
         let mut outer = 0;
-        let mut residual = f64::INFINITY;
-        let mut converged = false;
-        let mut best = (x.clone(), f64::INFINITY);
-        'outer: while outer < MAX_OUTER && iterations < max_iterations {
+        let mut track = Track {
+            residual: f64::INFINITY,
+            converged: false,
+            best: (it.x.clone(), f64::INFINITY),
+        };
+        while outer < MAX_OUTER && it.iterations < max_iterations {
             outer += 1;
-            // The Tresca bounds from the current normal impulses.
-            if d == 2 {
-                for c in 0..self.bias.len() {
-                    let (n, t) = (c * d, c * d + 1);
-                    let lim = self.mu[c].max(0.0) * (x[n] / qp.s[n]).max(0.0) * qp.s[t];
-                    qp.lo[t] = -lim;
-                    qp.hi[t] = lim;
-                }
-            }
-            qp.project(&mut x);
-            qp.gradient(&x, &mut g);
-            iterations += 1;
-            residual = qp.residual(&x, &g);
-            if residual <= tolerance || !residual.is_finite() {
-                converged = residual <= tolerance;
+            qp.tresca_bounds(&it.x);
+            qp.project(&mut it.x);
+            qp.gradient(&it.x, &mut it.g);
+            it.iterations += 1;
+            track.residual = qp.residual(&it.x, &it.g);
+            if track.residual <= tolerance || !track.residual.is_finite() {
+                track.converged = track.residual <= tolerance;
                 break;
             }
             // The Tresca QP solved inexactly: to a tenth of the present residual of the
             // exact laws (the bound itself is that far from its fixed point), and to half
             // the tolerance at the end, so that the fixed point is reached to it.
             let inner_tol = if d == 2 {
-                (0.1 * residual).max(0.5 * tolerance)
+                (0.1 * track.residual).max(0.5 * tolerance)
             } else {
                 0.5 * tolerance
             };
-            // ‖β‖² and ‖φ‖² of the split of the current gradient: every branch below ends
-            // by splitting the gradient of its new iterate.
-            let mut norms = qp.split(&x, &g, &mut phi, &mut beta);
-            p.copy_from_slice(&phi);
-            while iterations < max_iterations {
-                let (bb, pp) = norms;
-                if bb <= GAMMA * GAMMA * pp {
-                    // Conjugate gradient step on the free set, or an expansion.
-                    qp.apply(&p, &mut ap);
-                    iterations += 1;
-                    let pap = dot(&p, &ap);
-                    let a_cg = if pap > 0.0 {
-                        dot(&g, &p) / pap
-                    } else {
-                        f64::INFINITY
-                    };
-                    let a_f = qp.feasible_step(&x, &p);
-                    if a_cg <= a_f {
-                        for i in 0..m {
-                            x[i] -= a_cg * p[i];
-                            g[i] -= a_cg * ap[i];
-                        }
-                        norms = qp.split(&x, &g, &mut phi, &mut beta);
-                        let gamma = if pap > 0.0 { dot(&phi, &ap) / pap } else { 0.0 };
-                        for i in 0..m {
-                            p[i] = phi[i] - gamma * p[i];
-                        }
-                    } else {
-                        for i in 0..m {
-                            x[i] -= a_f * p[i];
-                            g[i] -= a_f * ap[i];
-                        }
-                        qp.split(&x, &g, &mut phi, &mut beta);
-                        for i in 0..m {
-                            x[i] -= qp.alpha_bar * phi[i];
-                        }
-                        qp.project(&mut x);
-                        qp.gradient(&x, &mut g);
-                        iterations += 1;
-                        norms = qp.split(&x, &g, &mut phi, &mut beta);
-                        p.copy_from_slice(&phi);
-                    }
-                } else {
-                    // Proportioning: release bound variables along the chopped gradient.
-                    qp.apply(&beta, &mut ap);
-                    iterations += 1;
-                    let bab = dot(&beta, &ap);
-                    let a = if bab > 0.0 {
-                        dot(&g, &beta) / bab
-                    } else {
-                        qp.alpha_bar
-                    };
-                    for i in 0..m {
-                        x[i] -= a * beta[i];
-                    }
-                    qp.project(&mut x);
-                    qp.gradient(&x, &mut g);
-                    iterations += 1;
-                    norms = qp.split(&x, &g, &mut phi, &mut beta);
-                    p.copy_from_slice(&phi);
-                }
-                if x.iter().any(|v| !v.is_finite()) {
-                    break 'outer;
-                }
-                residual = qp.residual(&x, &g);
-                if residual <= tolerance {
-                    converged = true;
-                    break 'outer;
-                }
-                if residual < best.1 {
-                    best.0.copy_from_slice(&x);
-                    best.1 = residual;
-                }
-                // The frozen bound's own residual: the projected gradient of the box QP.
-                let box_residual = tresca_residual(&qp, &x, &g);
-                if box_residual <= inner_tol {
-                    continue 'outer;
-                }
+            if qp.solve_box(&mut it, &mut track, tolerance, inner_tol, max_iterations) {
+                break;
             }
         }
+        let Track {
+            mut residual,
+            converged,
+            best,
+        } = track;
+        let mut x = it.x;
         if !converged && best.1 < residual {
             x = best.0;
             residual = best.1;
@@ -337,11 +299,170 @@ impl Problem {
             *ri = xi / si;
         }
         Outcome {
-            iterations,
+            iterations: it.iterations,
             outer,
             converged,
             residual,
         }
+    }
+}
+
+impl Scaled<'_> {
+    /// The Tresca bounds |x_t| ≤ μ r_n s_t from the current normal impulses r_n = x_n/s_n
+    /// (with friction only).
+    fn tresca_bounds(&mut self, x: &[f64]) {
+        let d = self.p.dims;
+        if d == 2 {
+            for c in 0..self.p.bias.len() {
+                let (n, t) = (c * d, c * d + 1);
+                let lim = self.p.mu[c].max(0.0) * (x[n] / self.s[n]).max(0.0) * self.s[t];
+                self.lo[t] = -lim;
+                self.hi[t] = lim;
+            }
+        }
+    }
+
+    /// MPRGP on the box QP of the present bounds from `it` (its gradient up to date),
+    /// until the exact laws meet `tolerance`, the box QP's own residual meets
+    /// `inner_tol`, or `max_iterations` products are spent. Returns `true` when the whole
+    /// solve is to stop (converged, or a non-finite iterate).
+    fn solve_box(
+        &self,
+        it: &mut Iterate,
+        track: &mut Track,
+        tolerance: f64,
+        inner_tol: f64,
+        max_iterations: usize,
+    ) -> bool {
+        // ‖β‖² and ‖φ‖² of the split of the current gradient: every step below ends by
+        // splitting the gradient of its new iterate.
+        let mut norms = self.split(&it.x, &it.g, &mut it.phi, &mut it.beta);
+        it.p.copy_from_slice(&it.phi);
+        while it.iterations < max_iterations {
+            let (bb, pp) = norms;
+            norms = if bb <= GAMMA * GAMMA * pp {
+                self.cg_step(it)
+            } else {
+                self.proportioning_step(it)
+            };
+            if it.x.iter().any(|v| !v.is_finite()) {
+                return true;
+            }
+            track.residual = self.residual(&it.x, &it.g);
+            if track.residual <= tolerance {
+                track.converged = true;
+                return true;
+            }
+            if track.residual < track.best.1 {
+                track.best.0.copy_from_slice(&it.x);
+                track.best.1 = track.residual;
+            }
+            // The frozen bound's own residual: the projected gradient of the box QP.
+            let box_residual = tresca_residual(self, &it.x, &it.g);
+            if box_residual <= inner_tol {
+                return false;
+            }
+        }
+        false
+    }
+
+    /// A conjugate gradient step on the free set along p, or, when the CG step length
+    /// would leave the box, an expansion step (see [`Self::expansion_step`]). Returns
+    /// (β·β, φ̃·φ) of the new iterate.
+    fn cg_step(&self, it: &mut Iterate) -> (f64, f64) {
+        self.apply(&it.p, &mut it.ap);
+        it.iterations += 1;
+        let pap = dot(&it.p, &it.ap);
+        let a_cg = if pap > 0.0 {
+            dot(&it.g, &it.p) / pap
+        } else {
+            f64::INFINITY
+        };
+        let a_f = self.feasible_step(&it.x, &it.p);
+        if a_cg <= a_f {
+            let Iterate {
+                x,
+                g,
+                phi,
+                beta,
+                p,
+                ap,
+                ..
+            } = it;
+            for i in 0..x.len() {
+                x[i] -= a_cg * p[i];
+                g[i] -= a_cg * ap[i];
+            }
+            let norms = self.split(x, g, phi, beta);
+            let gamma = if pap > 0.0 { dot(phi, ap) / pap } else { 0.0 };
+            for i in 0..x.len() {
+                p[i] = phi[i] - gamma * p[i];
+            }
+            norms
+        } else {
+            self.expansion_step(it, a_f)
+        }
+    }
+
+    /// The expansion step: the feasible step of length `a_f` along p (A p in `it.ap`), then
+    /// a projected step of fixed length ᾱ along the free gradient, which restarts the
+    /// conjugate directions. Returns (β·β, φ̃·φ) of the new iterate.
+    fn expansion_step(&self, it: &mut Iterate, a_f: f64) -> (f64, f64) {
+        let Iterate {
+            x,
+            g,
+            phi,
+            beta,
+            p,
+            ap,
+            iterations,
+        } = it;
+        for i in 0..x.len() {
+            x[i] -= a_f * p[i];
+            g[i] -= a_f * ap[i];
+        }
+        self.split(x, g, phi, beta);
+        for i in 0..x.len() {
+            x[i] -= self.alpha_bar * phi[i];
+        }
+        self.project(x);
+        self.gradient(x, g);
+        *iterations += 1;
+        let norms = self.split(x, g, phi, beta);
+        p.copy_from_slice(phi);
+        norms
+    }
+
+    /// The proportioning step: releases bound variables by the step along the chopped
+    /// gradient β that minimises the QP on that line (ᾱ when β·Aβ = 0), projected onto
+    /// the box; it restarts the conjugate directions. Returns (β·β, φ̃·φ) of the new iterate.
+    fn proportioning_step(&self, it: &mut Iterate) -> (f64, f64) {
+        let Iterate {
+            x,
+            g,
+            phi,
+            beta,
+            p,
+            ap,
+            iterations,
+        } = it;
+        self.apply(beta, ap);
+        *iterations += 1;
+        let bab = dot(beta, ap);
+        let a = if bab > 0.0 {
+            dot(g, beta) / bab
+        } else {
+            self.alpha_bar
+        };
+        for i in 0..x.len() {
+            x[i] -= a * beta[i];
+        }
+        self.project(x);
+        self.gradient(x, g);
+        *iterations += 1;
+        let norms = self.split(x, g, phi, beta);
+        p.copy_from_slice(phi);
+        norms
     }
 }
 
