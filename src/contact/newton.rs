@@ -202,29 +202,73 @@ impl Problem {
     /// (W_AA + W_AS C)/W_kk + ε I, with S the sliding tangents and C their ±μ, on the
     /// pattern of W restricted to A. Returns `false` when the factorisation fails.
     fn step(&self, e: &Eval, rows: &[Row], eps: f64, ws: &mut Workspace, dx: &mut [f64]) -> bool {
-        let m = rows.len();
-        let (sym, val) = self.w.parts();
-        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-        // Known parts: a_k for the rows outside A (zero on A).
-        let act: Vec<usize> = (0..m).filter(|&k| rows[k] == Row::Delassus).collect();
-        for k in 0..m {
-            dx[k] = match rows[k] {
-                Row::Delassus => 0.0,
-                Row::Identity => -e.f[k],
-                Row::Slide(c) => {
-                    let n = k - 1;
-                    -e.f[k]
-                        + if rows[n] == Row::Delassus {
-                            0.0
-                        } else {
-                            c * dx[n]
-                        }
-                }
-            };
-        }
+        let act = known_parts(e, rows, dx);
         if act.is_empty() {
             return true;
         }
+        if ws.act != act && !self.analyse(act, rows.len(), ws) {
+            return false;
+        }
+        if !self.solve_delassus_rows(e, rows, eps, ws, dx) {
+            return false;
+        }
+        // The sliding tangents of Delassus normals: Δr_t = −F_t + c Δr_n.
+        for k in 0..rows.len() {
+            if let Row::Slide(c) = rows[k] {
+                if rows[k - 1] == Row::Delassus {
+                    dx[k] += c * dx[k - 1];
+                }
+            }
+        }
+        true
+    }
+
+    /// The pattern of the reduced system on the Delassus rows `act` of `m` (W restricted
+    /// to them) and its symbolic LU, stored in `ws`. Returns `false` when the analysis fails.
+    fn analyse(&self, act: Vec<usize>, m: usize, ws: &mut Workspace) -> bool {
+        let (sym, _) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        ws.pos.clear();
+        ws.pos.resize(m, usize::MAX);
+        for (p, &k) in act.iter().enumerate() {
+            ws.pos[k] = p;
+        }
+        let mut col_ptr = Vec::with_capacity(act.len() + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for &j in &act {
+            for k in cp[j]..cp[j + 1] {
+                if ws.pos[ri[k]] != usize::MAX {
+                    row_idx.push(ws.pos[ri[k]]);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let na = act.len();
+        let pattern = SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx);
+        let Ok(lu) = SymbolicLu::try_new(pattern.as_ref()) else {
+            return false;
+        };
+        ws.pattern = Some(pattern);
+        ws.symbolic = Some(lu);
+        ws.act = act;
+        true
+    }
+
+    /// Solves the reduced system on the Delassus rows of `ws` (its pattern analysed) for
+    /// their Δr (N·s/m), with the known parts a of the other rows in `dx`: the right-hand
+    /// side is −F_i − (W a)_i / W_ii. Returns `false` when the factorisation fails.
+    fn solve_delassus_rows(
+        &self,
+        e: &Eval,
+        rows: &[Row],
+        eps: f64,
+        ws: &mut Workspace,
+        dx: &mut [f64],
+    ) -> bool {
+        let m = rows.len();
+        let (sym, val) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         // rhs_i = −F_i − (W a)_i / W_ii on A.
         let mut wa = vec![0.0; m];
         for (j, &aj) in dx.iter().enumerate() {
@@ -234,37 +278,51 @@ impl Problem {
                 }
             }
         }
-        if ws.act != act {
-            ws.pos.clear();
-            ws.pos.resize(m, usize::MAX);
-            for (p, &k) in act.iter().enumerate() {
-                ws.pos[k] = p;
-            }
-            let mut col_ptr = Vec::with_capacity(act.len() + 1);
-            let mut row_idx = Vec::new();
-            col_ptr.push(0);
-            for &j in &act {
-                for k in cp[j]..cp[j + 1] {
-                    if ws.pos[ri[k]] != usize::MAX {
-                        row_idx.push(ws.pos[ri[k]]);
-                    }
-                }
-                col_ptr.push(row_idx.len());
-            }
-            let na = act.len();
-            let pattern = SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx);
-            let Ok(lu) = SymbolicLu::try_new(pattern.as_ref()) else {
-                return false;
-            };
-            ws.pattern = Some(pattern);
-            ws.symbolic = Some(lu);
-            ws.act = act;
-        }
-        let (Some(pattern), Some(symbolic)) = (&ws.pattern, &ws.symbolic) else {
+        let Workspace {
+            act,
+            pos,
+            pattern,
+            symbolic,
+            values,
+        } = ws;
+        let (Some(pattern), Some(symbolic)) = (&*pattern, &*symbolic) else {
             return false;
         };
-        ws.values.clear();
-        for &j in &ws.act {
+        if !self.jacobian_values(rows, eps, act, pos, values) {
+            return false;
+        }
+        let jac = SparseColMatRef::new(pattern.as_ref(), values.as_slice());
+        let Ok(lu) = Lu::try_new_with_symbolic(symbolic.clone(), jac) else {
+            return false;
+        };
+        let mut x: Vec<f64> = act
+            .iter()
+            .map(|&i| -e.f[i] - wa[i] / self.diag[i])
+            .collect();
+        let na = x.len();
+        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
+        for (&k, xk) in act.iter().zip(&x) {
+            dx[k] = *xk;
+        }
+        true
+    }
+
+    /// The values of the reduced Jacobian (W_AA + W_AS C)/W_kk + ε I on the pattern of
+    /// the Delassus rows `act` (`pos`: each row's place in `act`, or `usize::MAX`), column
+    /// by column into `values` (-). Returns `false` when a sliding tangent's column of W
+    /// has another pattern than its normal's.
+    fn jacobian_values(
+        &self,
+        rows: &[Row],
+        eps: f64,
+        act: &[usize],
+        pos: &[usize],
+        values: &mut Vec<f64>,
+    ) -> bool {
+        let (sym, val) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        values.clear();
+        for &j in act {
             // A sliding tangent of this normal adds c W_it / W_ii: columns j and j + 1
             // of W have the same rows (the contact's bodies).
             let slide = match rows.get(j + 1) {
@@ -277,7 +335,7 @@ impl Problem {
             }
             for k in cp[j]..cp[j + 1] {
                 let i = ri[k];
-                if ws.pos[i] == usize::MAX {
+                if pos[i] == usize::MAX {
                     continue;
                 }
                 let mut v = val[k];
@@ -288,28 +346,7 @@ impl Problem {
                 if i == j {
                     v += eps;
                 }
-                ws.values.push(v);
-            }
-        }
-        let jac = SparseColMatRef::new(pattern.as_ref(), &ws.values);
-        let Ok(lu) = Lu::try_new_with_symbolic(symbolic.clone(), jac) else {
-            return false;
-        };
-        let mut x: Vec<f64> = ws
-            .act
-            .iter()
-            .map(|&i| -e.f[i] - wa[i] / self.diag[i])
-            .collect();
-        let na = x.len();
-        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
-        for (&k, xk) in ws.act.iter().zip(&x) {
-            dx[k] = *xk;
-        }
-        for k in 0..m {
-            if let Row::Slide(c) = rows[k] {
-                if rows[k - 1] == Row::Delassus {
-                    dx[k] += c * dx[k - 1];
-                }
+                values.push(v);
             }
         }
         true
@@ -395,4 +432,29 @@ impl Problem {
             residual: if converged { cur.residual } else { best.1 },
         }
     }
+}
+
+/// The known parts a of the Newton step, Δr_k = −F_k on identity rows and
+/// Δr_t = −F_t + c Δr_n on sliding tangents (Δr_n taken as 0 when the normal is a Delassus
+/// row, whose Δr is solved for), written into `dx` (N·s/m), 0 on the Delassus rows;
+/// returns the Delassus rows.
+fn known_parts(e: &Eval, rows: &[Row], dx: &mut [f64]) -> Vec<usize> {
+    let m = rows.len();
+    let act: Vec<usize> = (0..m).filter(|&k| rows[k] == Row::Delassus).collect();
+    for k in 0..m {
+        dx[k] = match rows[k] {
+            Row::Delassus => 0.0,
+            Row::Identity => -e.f[k],
+            Row::Slide(c) => {
+                let n = k - 1;
+                -e.f[k]
+                    + if rows[n] == Row::Delassus {
+                        0.0
+                    } else {
+                        c * dx[n]
+                    }
+            }
+        };
+    }
+    act
 }
