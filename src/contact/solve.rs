@@ -19,6 +19,8 @@
 //! converges from it where it fails from another method's iterate, see
 //! docs/decisions.md), and the final NLGS from the best iterate of those before it.
 
+use std::ops::ControlFlow;
+
 use super::delassus::{BodyDelassus, Entry};
 use super::newton;
 use super::problem::{self, Problem};
@@ -66,95 +68,174 @@ fn chain(
     if contacts.is_empty() || scale == 0.0 {
         return nlgs::solve(contacts, ops, entries, settings);
     }
-    let cap = settings.max_iterations.max(1);
-    let mut report = ContactReport::default();
-    let nlgs_for = |contacts: &mut [Contact], n: usize| {
-        nlgs::solve(
-            contacts,
-            ops,
-            entries,
-            &ContactSettings {
-                max_iterations: n.max(1),
-                ..*settings
-            },
-        )
+    let ch = Chain {
+        ops,
+        entries,
+        settings,
+        scale,
+        cap: settings.max_iterations.max(1),
     };
+    let mut report = ContactReport::default();
     // NLGS's iterate and residual, when it ran first.
-    let mut after_nlgs: Option<(Vec<[f64; 2]>, f64)> = None;
+    let mut after_nlgs: Option<Impulses> = None;
     if nlgs_first > 0 {
-        let warm: Vec<[f64; 2]> = contacts.iter().map(|c| c.impulse).collect();
-        let rep = nlgs_for(contacts, nlgs_first.min(cap));
-        report.iterations = rep.iterations;
-        if rep.converged || report.iterations >= cap {
-            return ContactReport {
-                iterations: report.iterations,
-                ..rep
-            };
-        }
-        after_nlgs = Some((contacts.iter().map(|c| c.impulse).collect(), rep.residual));
-        for (c, imp) in contacts.iter_mut().zip(warm) {
-            c.impulse = imp;
+        match ch.nlgs_first(contacts, nlgs_first, &mut report) {
+            ControlFlow::Break(done) => return done,
+            ControlFlow::Continue(after) => after_nlgs = Some(after),
         }
     }
     // The best impulses so far and their residual.
-    let mut best: (Vec<[f64; 2]>, f64) = match after_nlgs {
+    let mut best: Impulses = match after_nlgs {
         Some(b) => b,
         None => (
             contacts.iter().map(|c| c.impulse).collect(),
             problem::nlgs_residual(contacts, ops, entries) / scale,
         ),
     };
-    if let Some(problem) = Problem::assemble(contacts, ops, entries, scale) {
+    if let Some(done) = ch.methods(contacts, methods, &mut report, &mut best) {
+        return done;
+    }
+    ch.final_nlgs(contacts, best, report)
+}
+
+/// The impulses of all contacts (N·s/m) with their relative residual (-).
+type Impulses = (Vec<[f64; 2]>, f64);
+
+/// The data that every stage of [`chain`] shares.
+struct Chain<'a> {
+    ops: &'a [BodyDelassus],
+    entries: &'a [Vec<Entry>],
+    settings: &'a ContactSettings,
+    /// Velocity scale of the relative residual (m/s).
+    scale: f64,
+    /// The iteration cap of the whole solve (at least 1).
+    cap: usize,
+}
+
+impl Chain<'_> {
+    /// NLGS for `n` sweeps (at least 1) from the contacts' impulses.
+    fn nlgs_for(&self, contacts: &mut [Contact], n: usize) -> ContactReport {
+        nlgs::solve(
+            contacts,
+            self.ops,
+            self.entries,
+            &ContactSettings {
+                max_iterations: n.max(1),
+                ..*self.settings
+            },
+        )
+    }
+
+    /// The first NLGS stage, `n` sweeps within the cap: breaks with the final report when
+    /// NLGS converged or spent the cap; otherwise restores the warm start and continues
+    /// with NLGS's iterate and residual.
+    fn nlgs_first(
+        &self,
+        contacts: &mut [Contact],
+        n: usize,
+        report: &mut ContactReport,
+    ) -> ControlFlow<ContactReport, Impulses> {
+        let warm: Vec<[f64; 2]> = contacts.iter().map(|c| c.impulse).collect();
+        let rep = self.nlgs_for(contacts, n.min(self.cap));
+        report.iterations = rep.iterations;
+        if rep.converged || report.iterations >= self.cap {
+            return ControlFlow::Break(ContactReport {
+                iterations: report.iterations,
+                ..rep
+            });
+        }
+        let after = (contacts.iter().map(|c| c.impulse).collect(), rep.residual);
+        for (c, imp) in contacts.iter_mut().zip(warm) {
+            c.impulse = imp;
+        }
+        ControlFlow::Continue(after)
+    }
+
+    /// `methods` in turn, each from the warm start, within what is left of the cap; the
+    /// report of the first whose iterate meets the tolerance, or `None` with `best`
+    /// updated to the best iterate.
+    fn methods(
+        &self,
+        contacts: &mut [Contact],
+        methods: &[Method],
+        report: &mut ContactReport,
+        best: &mut Impulses,
+    ) -> Option<ContactReport> {
+        let problem = Problem::assemble(contacts, self.ops, self.entries, self.scale)?;
         let warm = problem.impulses(contacts);
         for &m in methods {
-            let left = cap.saturating_sub(report.iterations);
+            let left = self.cap.saturating_sub(report.iterations);
             if left == 0 {
                 break;
             }
             let mut r = warm.clone();
-            let (iterations, converged) = match m {
-                Method::Newton => {
-                    let opts = newton::Options {
-                        max_iterations: newton::MAX_ITERATIONS.min(left),
-                        ..Default::default()
-                    };
-                    let out = problem.iterate(&mut r, settings.tolerance, &opts);
-                    report.newton += out.iterations;
-                    (out.iterations, out.converged)
-                }
-                Method::Mprgp => {
-                    // At most half of what is left, so that the methods after it run.
-                    let out = problem.mprgp(&mut r, settings.tolerance, left.div_ceil(2));
-                    report.mprgp += out.iterations;
-                    (out.iterations, out.converged)
-                }
-            };
+            let (iterations, converged) = self.run(&problem, m, &mut r, left, report);
             report.iterations += iterations;
             problem.store(&r, contacts);
-            let residual = problem::nlgs_residual(contacts, ops, entries) / scale;
-            if converged && residual <= settings.tolerance {
-                return ContactReport {
+            let residual = problem::nlgs_residual(contacts, self.ops, self.entries) / self.scale;
+            if converged && residual <= self.settings.tolerance {
+                return Some(ContactReport {
                     contacts: contacts.len(),
                     active: problem::active(contacts),
                     residual,
                     converged: true,
-                    ..report
-                };
+                    ..*report
+                });
             }
             if residual < best.1 {
-                best = (contacts.iter().map(|c| c.impulse).collect(), residual);
+                *best = (contacts.iter().map(|c| c.impulse).collect(), residual);
+            }
+        }
+        None
+    }
+
+    /// One method from `r` (stacked impulses, N·s/m) with at most `left` iterations, its
+    /// own count added to `report`; returns its iterations and whether it converged.
+    fn run(
+        &self,
+        problem: &Problem,
+        method: Method,
+        r: &mut Vec<f64>,
+        left: usize,
+        report: &mut ContactReport,
+    ) -> (usize, bool) {
+        match method {
+            Method::Newton => {
+                let opts = newton::Options {
+                    max_iterations: newton::MAX_ITERATIONS.min(left),
+                    ..Default::default()
+                };
+                let out = problem.iterate(r, self.settings.tolerance, &opts);
+                report.newton += out.iterations;
+                (out.iterations, out.converged)
+            }
+            Method::Mprgp => {
+                // At most half of what is left, so that the methods after it run.
+                let out = problem.mprgp(r, self.settings.tolerance, left.div_ceil(2));
+                report.mprgp += out.iterations;
+                (out.iterations, out.converged)
             }
         }
     }
-    for (c, imp) in contacts.iter_mut().zip(best.0) {
-        c.impulse = imp;
-    }
-    let left = cap.saturating_sub(report.iterations);
-    let rep = nlgs_for(contacts, left);
-    ContactReport {
-        iterations: report.iterations + rep.iterations,
-        newton: report.newton,
-        mprgp: report.mprgp,
-        ..rep
+
+    /// The final NLGS from `best` for what is left of the cap, with the counts of
+    /// `report`.
+    fn final_nlgs(
+        &self,
+        contacts: &mut [Contact],
+        best: Impulses,
+        report: ContactReport,
+    ) -> ContactReport {
+        for (c, imp) in contacts.iter_mut().zip(best.0) {
+            c.impulse = imp;
+        }
+        let left = self.cap.saturating_sub(report.iterations);
+        let rep = self.nlgs_for(contacts, left);
+        ContactReport {
+            iterations: report.iterations + rep.iterations,
+            newton: report.newton,
+            mprgp: report.mprgp,
+            ..rep
+        }
     }
 }
