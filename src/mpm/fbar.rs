@@ -178,8 +178,45 @@ impl BodySolver {
             Kinematics::Small => pr.smooth(&j, &pts.volume, &mut acc, &mut jbar),
             Kinematics::Finite => jbar.clone_from(&mean),
         }
+        let (mut f, sm) = self.stress_forces(body, material, p, &pr, &a, &mean);
+        let mut proj = std::mem::take(&mut pr.acc_b);
+        pr.smooth(&sm, &pts.volume, &mut acc, &mut proj);
+        for q in 0..np {
+            let st = &self.stencils[q];
+            let c = pts.volume[q] * proj[q];
+            for (k, s) in active(&self.slots[q]) {
+                f[s] -= c * st.g[k];
+            }
+        }
+        pr.acc_a = acc;
+        pr.acc_b = proj;
+        pr.mean = mean;
+        pr.jbar = jbar;
+        self.fbar = Some(pr);
+        if !self.ghost_lines.is_empty() {
+            self.add_ghost_force(&du, &mut f);
+        }
+        self.momentum_residual(v, &f, p)
+    }
+
+    /// Each point's trial state from its projected strain increment (Δε̄ of B-bar, or the
+    /// F-bar update with J̄ = `mean`; `a` the points' own θ or J) with the start state's
+    /// pressure projected too, its tangent, and the internal force without the projected
+    /// mean stress, −Σ_q V_q [B_qᵀσ_q − s_q b_q] (N/m); returns that force per node and
+    /// each point's s_q = ½(σxx + σyy) (Pa).
+    fn stress_forces(
+        &mut self,
+        body: &Body,
+        material: &Material,
+        p: &StepParams,
+        pr: &Projection,
+        a: &[f64],
+        mean: &[f64],
+    ) -> (Vec<Vec2>, Vec<f64>) {
+        let pts = &body.points;
         let n = self.nodes.len();
         let mut f = vec![Vec2::zeros(); n];
+        let np = pts.len();
         let mut sm = Vec::with_capacity(np);
         for q in 0..np {
             let st = &self.stencils[q];
@@ -219,24 +256,7 @@ impl BodySolver {
                 f[s] -= vol * (stress_force(&sig, &g) - s_own * g);
             }
         }
-        let mut proj = std::mem::take(&mut pr.acc_b);
-        pr.smooth(&sm, &pts.volume, &mut acc, &mut proj);
-        for q in 0..np {
-            let st = &self.stencils[q];
-            let c = pts.volume[q] * proj[q];
-            for (k, s) in active(&self.slots[q]) {
-                f[s] -= c * st.g[k];
-            }
-        }
-        pr.acc_a = acc;
-        pr.acc_b = proj;
-        pr.mean = mean;
-        pr.jbar = jbar;
-        self.fbar = Some(pr);
-        if !self.ghost_lines.is_empty() {
-            self.add_ghost_force(&du, &mut f);
-        }
-        self.momentum_residual(v, &f, p)
+        (f, sm)
     }
 
     /// Stiffness part c·Σ V B̄ᵀ D B̄ with the projected volumetric row (see
