@@ -41,7 +41,7 @@ pub const MAX_OUTER: usize = 1000;
 
 /// What an MPRGP solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Outcome {
+pub struct MprgpOutcome {
     /// MPRGP iterations (products with W), over all Tresca updates.
     pub iterations: usize,
     /// Tresca updates of the friction bound (1 without friction).
@@ -242,7 +242,7 @@ impl Problem {
     /// N·s/m), at most `max_iterations` products with W in all. On return `r` holds the
     /// converged iterate, or the one with the smallest residual (admissible: r_n ≥ 0,
     /// |r_t| ≤ μ r_n of the Tresca update it was computed with).
-    pub fn mprgp(&self, r: &mut [f64], tolerance: f64, max_iterations: usize) -> Outcome {
+    pub fn mprgp(&self, r: &mut [f64], tolerance: f64, max_iterations: usize) -> MprgpOutcome {
         let m = r.len();
         let d = self.dims;
         let mut qp = self.scaled(m);
@@ -298,7 +298,7 @@ impl Problem {
         for ((ri, xi), si) in r.iter_mut().zip(&x).zip(&qp.s) {
             *ri = xi / si;
         }
-        Outcome {
+        MprgpOutcome {
             iterations: it.iterations,
             outer,
             converged,

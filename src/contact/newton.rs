@@ -105,7 +105,7 @@ pub enum Stop {
 
 /// What the Newton iterations did.
 #[derive(Clone, Copy, Debug)]
-pub struct Outcome {
+pub struct NewtonOutcome {
     pub iterations: usize,
     pub converged: bool,
     pub stop: Stop,
@@ -354,7 +354,7 @@ impl Problem {
 
     /// Newton iterations from `r`; on return `r` is the converged iterate, or the best
     /// (smallest residual) when Newton stopped without converging.
-    pub fn iterate(&self, r: &mut Vec<f64>, tolerance: f64, opts: &Options) -> Outcome {
+    pub fn iterate(&self, r: &mut Vec<f64>, tolerance: f64, opts: &Options) -> NewtonOutcome {
         let m = r.len();
         let new_eval = || Eval {
             u: vec![0.0; m],
@@ -425,7 +425,7 @@ impl Problem {
         if !converged {
             *r = best.0;
         }
-        Outcome {
+        NewtonOutcome {
             iterations,
             converged,
             stop,

@@ -37,7 +37,7 @@
 //! are in the accuracy notes of the documentation.
 
 use super::soft::{
-    near_pairs, Compressible, Outcome, Overlaps, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
+    near_pairs, Compressible, Overlaps, RelaxOutcome, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
 };
 use std::collections::HashMap;
 
@@ -218,11 +218,11 @@ impl Dem {
         worst
     }
 
-    fn classify(&self, st: &Overlaps) -> Option<Outcome> {
+    fn classify(&self, st: &Overlaps) -> Option<RelaxOutcome> {
         if st.max_overlap < FREE_OVERLAP {
-            Some(Outcome::Free)
+            Some(RelaxOutcome::Free)
         } else if self.max_residual() < JAMMED_FORCE_RATIO * st.sum / st.contacts as f64 {
-            Some(Outcome::Jammed)
+            Some(RelaxOutcome::Jammed)
         } else {
             None
         }
@@ -281,7 +281,7 @@ impl Compressible for Dem {
     }
 
     /// Damped dynamics from rest until free or jammed (see the module docs).
-    fn minimise(&mut self) -> (Outcome, usize) {
+    fn minimise(&mut self) -> (RelaxOutcome, usize) {
         self.v.iter_mut().for_each(|v| *v = [0.0; 2]);
         self.w.iter_mut().for_each(|w| *w = 0.0);
         let st = self.forces(0.0);
@@ -296,6 +296,6 @@ impl Compressible for Dem {
                 return (o, it);
             }
         }
-        (Outcome::Capped, DEM_MAX_ITER)
+        (RelaxOutcome::Capped, DEM_MAX_ITER)
     }
 }

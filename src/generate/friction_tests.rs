@@ -86,14 +86,14 @@ fn frictional_jammed_state_is_in_force_balance() {
     let (_, jammed, info) = prepare(&spec(50, 1, mu));
     let mut s = jammed.expect("jammed");
     assert!(info.jammed);
-    let mut outcome = Outcome::Capped;
+    let mut outcome = RelaxOutcome::Capped;
     for _ in 0..5 {
         outcome = s.minimise().0;
-        if outcome != Outcome::Capped {
+        if outcome != RelaxOutcome::Capped {
             break;
         }
     }
-    assert_eq!(outcome, Outcome::Jammed);
+    assert_eq!(outcome, RelaxOutcome::Jammed);
     s.forces(0.0);
     let n = s.r.len();
     let mut f = vec![[0.0f64; 2]; n];

@@ -146,12 +146,12 @@ fn paper_packing_is_at_the_jamming_point() {
     // 1e-4 in Φ (10× the bisection bracket) leaves overlaps that cannot relax.
     let (p, _) = paper_packing();
     let mut s = relax_from(p);
-    assert_eq!(s.minimise().0, Outcome::Free);
+    assert_eq!(s.minimise().0, RelaxOutcome::Free);
     let phi = p.packing_fraction();
     let k = (phi / (phi + 1e-4)).sqrt();
     let (lx, ly) = (s.lx * k, s.ly * k);
     s.rescale(lx, ly);
-    assert_eq!(s.minimise().0, Outcome::Jammed);
+    assert_eq!(s.minimise().0, RelaxOutcome::Jammed);
     // A loose packing at Φ = 0.75 compressed by the same amount relaxes.
     let loose = PackingSpec {
         target_fraction: 0.75,
@@ -163,7 +163,7 @@ fn paper_packing_is_at_the_jamming_point() {
     let k = (0.75f64 / (0.75 + 1e-4)).sqrt();
     let (lx, ly) = (s.lx * k, s.ly * k);
     s.rescale(lx, ly);
-    assert_eq!(s.minimise().0, Outcome::Free);
+    assert_eq!(s.minimise().0, RelaxOutcome::Free);
 }
 
 #[test]

@@ -8,7 +8,7 @@ use super::diameters::stratified_diameters;
 use super::friction::Dem;
 use super::packing::{Disc, Packing, PackingInfo, PackingSpec};
 use super::relax::Relax;
-use super::soft::{Compressible, Outcome};
+use super::soft::{Compressible, RelaxOutcome};
 use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -161,15 +161,15 @@ pub(super) fn compress<S: Compressible>(mut free: S, st: &Start) -> (S, Option<S
         info.minimisations += 1;
         info.iterations += iters;
         match outcome {
-            Outcome::Free => {
+            RelaxOutcome::Free => {
                 free = trial;
                 phi = phi_try;
                 if jammed.is_none() {
                     step = (1.5 * step).min(PHI_STEP);
                 }
             }
-            Outcome::Jammed | Outcome::Capped => {
-                if outcome == Outcome::Capped {
+            RelaxOutcome::Jammed | RelaxOutcome::Capped => {
+                if outcome == RelaxOutcome::Capped {
                     info.capped += 1;
                 }
                 jammed = Some((phi_try, trial));

@@ -2,7 +2,7 @@
 //! soft frictionless discs whose harmonic overlap energy is minimised with FIRE.
 
 use super::soft::{
-    near_pairs, Compressible, Outcome, Overlaps, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
+    near_pairs, Compressible, Overlaps, RelaxOutcome, FREE_OVERLAP, JAMMED_FORCE_RATIO, SKIN,
 };
 
 /// FIRE iteration cap per minimisation; hitting it counts as jammed (conservative).
@@ -112,19 +112,19 @@ impl Relax {
         st
     }
 
-    pub(super) fn classify(st: &ForceStats) -> Option<Outcome> {
+    pub(super) fn classify(st: &ForceStats) -> Option<RelaxOutcome> {
         let o = &st.overlaps;
         if o.max_overlap < FREE_OVERLAP {
-            Some(Outcome::Free)
+            Some(RelaxOutcome::Free)
         } else if st.max_force < JAMMED_FORCE_RATIO * o.sum / o.contacts as f64 {
-            Some(Outcome::Jammed)
+            Some(RelaxOutcome::Jammed)
         } else {
             None
         }
     }
 
     /// FIRE minimisation of the overlap energy; returns the outcome and the iterations.
-    pub(super) fn minimise(&mut self) -> (Outcome, usize) {
+    pub(super) fn minimise(&mut self) -> (RelaxOutcome, usize) {
         const DT0: f64 = 0.05;
         const DT_MAX: f64 = 0.25;
         const N_MIN: usize = 5;
@@ -191,7 +191,7 @@ impl Relax {
                 return (o, it);
             }
         }
-        (Outcome::Capped, FIRE_MAX_ITER)
+        (RelaxOutcome::Capped, FIRE_MAX_ITER)
     }
 
     /// Affine map of the box and the centres to a new box size.
@@ -217,7 +217,7 @@ impl Compressible for Relax {
     fn rescale(&mut self, lx: f64, ly: f64) {
         Relax::rescale(self, lx, ly)
     }
-    fn minimise(&mut self) -> (Outcome, usize) {
+    fn minimise(&mut self) -> (RelaxOutcome, usize) {
         Relax::minimise(self)
     }
 }

@@ -61,7 +61,7 @@ pub(super) fn wall_overlaps(x: [f64; 2], r: f64, lx: f64, ly: f64) -> [(f64, usi
 
 /// Result of one energy minimisation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Outcome {
+pub(super) enum RelaxOutcome {
     /// Overlaps relaxed away.
     Free,
     /// Overlaps remain in force balance.
@@ -112,5 +112,5 @@ pub(super) trait Compressible: Clone {
     /// Affine map of the box and the centres to a new box size.
     fn rescale(&mut self, lx: f64, ly: f64);
     /// Relaxes the overlaps; returns the outcome and the iterations.
-    fn minimise(&mut self) -> (Outcome, usize);
+    fn minimise(&mut self) -> (RelaxOutcome, usize);
 }
