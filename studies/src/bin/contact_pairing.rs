@@ -20,7 +20,7 @@ use mpmcd::generate::packing::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
 use mpmcd::names::Named;
-use mpmcd::SolverSettings;
+use mpmcd::{Scene, SolverSettings};
 use std::io::Write;
 
 fn env_or(name: &str, default: f64) -> f64 {
@@ -63,21 +63,176 @@ fn at(phi: &[f64], sig: &[f64], t: f64) -> f64 {
     f64::NAN
 }
 
-fn main() -> mpmcd::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let pairing = match args.first().map(String::as_str).unwrap_or("one_way") {
-        "one_way" => BodyPairing::OneWay,
-        "two_way" => BodyPairing::TwoWay,
-        other => BodyPairing::parse(other).unwrap_or_else(|| panic!("pairing {other}")),
-    };
-    let num = |i: usize, d: f64| args.get(i).map(|a| a.parse().unwrap()).unwrap_or(d);
-    let ratio = num(1, 1.0);
-    let count = num(2, 30.0) as usize;
-    let cells = num(3, 6.0);
-    let friction = num(4, 0.0);
-    let phi_max = num(5, 0.97);
-    let out = args.get(6).cloned();
+/// Worst per-step figures of a body contact's linearisation (in cells).
+#[derive(Default)]
+struct Linearisation {
+    /// Deepest gap the linearisation predicts.
+    lin: f64,
+    /// Largest excess of the predicted over the actual end-of-step gap.
+    geo: f64,
+    /// Deepest sinking of a contact beyond the slop within a step.
+    sink: f64,
+}
 
+/// For each body contact of the step: the gap its linearisation predicts (fixed normal,
+/// the partner's boundary point carried with the partner's markers) and the actual
+/// end-of-step gap; `prev` holds the boundaries at the start of the step.
+fn linearisation(s: &Scene, prev: &[Vec<Vec2>], cell: f64, w: &mut Linearisation) {
+    let (worst_lin, worst_geo, worst_sink) = (&mut w.lin, &mut w.geo, &mut w.sink);
+    for c in &s.contacts {
+        let mpmcd::contact::Partner::Body { body: a } = c.a else {
+            continue;
+        };
+        let pa = &prev[a];
+        let np = pa.len();
+        // Nearest segment of the partner at the start.
+        let (mut best, mut seg, mut tt) = (f64::INFINITY, 0, 0.0);
+        for k in 0..np {
+            let (p0, p1) = (pa[k], pa[(k + 1) % np]);
+            let ab = p1 - p0;
+            let t = ((c.point - p0).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+            let d = (c.point - (p0 + t * ab)).norm();
+            if d < best {
+                (best, seg, tt) = (d, k, t);
+            }
+        }
+        let na = &s.bodies[a].surface;
+        let moved = |q: &[Vec2]| q[seg] + tt * (q[(seg + 1) % np] - q[seg]);
+        let da = moved(na) - moved(pa);
+        let xb = s.bodies[c.b].surface[c.marker];
+        let db = xb - c.point;
+        let g_lin = c.gap + c.normal.dot(&(db - da));
+        if let Some((g_end, _)) = mpmcd::body::signed_distance(na, &xb, f64::INFINITY) {
+            *worst_lin = worst_lin.max(-g_lin / cell);
+            let slop = s.settings.contact.slop_cells * cell;
+            if g_lin < -slop {
+                let sink = (c.gap.min(0.0) - g_lin) / cell;
+                *worst_sink = worst_sink.max(sink);
+            }
+            *worst_geo = worst_geo.max((g_lin - g_end) / cell);
+        }
+    }
+}
+
+/// Deepest overlaps over the pairs of bodies (m): the larger body's markers in the
+/// smaller one, the other way, and the smaller one's contact markers only.
+fn pair_depths(s: &Scene) -> (f64, f64, f64) {
+    let n = s.bodies.len();
+    let (mut dl, mut ds, mut dc) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..n {
+        let (alo, ahi) = s.bodies[i].bounds();
+        for j in i + 1..n {
+            let (blo, bhi) = s.bodies[j].bounds();
+            if alo.x > bhi.x || alo.y > bhi.y || ahi.x < blo.x || ahi.y < blo.y {
+                continue;
+            }
+            let (a, b) = (&s.bodies[i], &s.bodies[j]);
+            let (small, large) = if a.surface.len() < b.surface.len() {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            dl = dl.max(depth(large, small, 1));
+            ds = ds.max(depth(small, large, 1));
+            dc = dc.max(depth(
+                small,
+                large,
+                mpmcd::contact::detect::MARKERS_PER_CONTACT,
+            ));
+        }
+    }
+    (dl, ds, dc)
+}
+
+/// Contact markers of the step: deepest end-of-step overlap (m) of a marker that was a
+/// contact with that partner, and of one that was not (a missed contact).
+fn marker_depths(s: &Scene) -> (f64, f64) {
+    let n = s.bodies.len();
+    let listed: std::collections::HashSet<(usize, usize, usize)> = s
+        .contacts
+        .iter()
+        .filter_map(|c| match c.a {
+            mpmcd::contact::Partner::Body { body } => Some((body, c.b, c.marker)),
+            _ => None,
+        })
+        .collect();
+    let (mut d_in, mut d_out) = (0.0f64, 0.0f64);
+    for a in 0..n {
+        let (lo, hi) = s.bodies[a].bounds();
+        for b in 0..n {
+            if a == b {
+                continue;
+            }
+            for (m, x) in s.bodies[b].surface.iter().enumerate().step_by(4) {
+                if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
+                    continue;
+                }
+                if let Some((d, _)) =
+                    mpmcd::body::signed_distance(&s.bodies[a].surface, x, f64::INFINITY)
+                {
+                    if listed.contains(&(a, b, m)) {
+                        d_in = d_in.max(-d);
+                    } else {
+                        d_out = d_out.max(-d);
+                    }
+                }
+            }
+        }
+    }
+    (d_in, d_out)
+}
+
+/// Volume of material points outside their own body's boundary polyline (STRAY picks
+/// those within a cell of a wall, or the others).
+fn stray_volume(s: &Scene, cell: f64) -> f64 {
+    s.bodies
+        .iter()
+        .map(|b| {
+            b.points
+                .position
+                .iter()
+                .zip(&b.points.volume)
+                .filter(|(x, _)| {
+                    mpmcd::body::signed_distance(&b.surface, x, f64::INFINITY)
+                        .is_some_and(|(d, _)| d > 0.0)
+                })
+                .filter(|(x, _)| {
+                    let near_wall = s.walls.iter().any(|w| w.distance(x) < cell);
+                    match std::env::var("STRAY").as_deref() {
+                        Ok("wall") => near_wall,
+                        Ok("body") => !near_wall,
+                        _ => true,
+                    }
+                })
+                .map(|(_, v)| v)
+                .sum::<f64>()
+        })
+        .sum()
+}
+
+/// The compaction box at the start of the study, and what the loop needs of it.
+struct Setup {
+    scene: Scene,
+    /// Indices of the bottom and top walls.
+    bottom: usize,
+    top: usize,
+    /// Width of the box (m).
+    width: f64,
+    /// The step asked for (RATIO × the explicit limit, s).
+    dt: f64,
+    /// SWITCH_PHI (0: none).
+    switch: f64,
+}
+
+/// Packs `count` discs and builds their compaction box with the pairing, resolution and
+/// friction asked for, and the environment's options.
+fn setup(
+    pairing: BodyPairing,
+    ratio: f64,
+    count: usize,
+    cells: f64,
+    friction: f64,
+) -> mpmcd::Result<Setup> {
     let speed = env_or("SPEED", 2.0);
     let (d_min, d_max) = (2.0e-3, 4.0e-3);
     let spec = PackingSpec {
@@ -119,7 +274,39 @@ fn main() -> mpmcd::Result<()> {
     if std::env::var("NORETRY").is_ok() {
         s.settings.dt_min = Some(s.settings.dt);
     }
-    let width = hi[0] - lo[0];
+    Ok(Setup {
+        width: hi[0] - lo[0],
+        scene: s,
+        bottom,
+        top,
+        dt,
+        switch,
+    })
+}
+
+fn main() -> mpmcd::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let pairing = match args.first().map(String::as_str).unwrap_or("one_way") {
+        "one_way" => BodyPairing::OneWay,
+        "two_way" => BodyPairing::TwoWay,
+        other => BodyPairing::parse(other).unwrap_or_else(|| panic!("pairing {other}")),
+    };
+    let num = |i: usize, d: f64| args.get(i).map(|a| a.parse().unwrap()).unwrap_or(d);
+    let ratio = num(1, 1.0);
+    let count = num(2, 30.0) as usize;
+    let cells = num(3, 6.0);
+    let friction = num(4, 0.0);
+    let phi_max = num(5, 0.97);
+    let out = args.get(6).cloned();
+
+    let Setup {
+        scene: mut s,
+        bottom,
+        top,
+        width,
+        dt,
+        switch,
+    } = setup(pairing, ratio, count, cells, friction)?;
     let cell = s.grid.cell;
 
     let mut csv = String::from(
@@ -130,8 +317,7 @@ fn main() -> mpmcd::Result<()> {
     let (mut sweeps, mut worst_l, mut worst_s, mut worst_c) = (0usize, 0.0f64, 0.0f64, 0.0f64);
     let cpu0 = cpu_seconds();
     let mut cpu_diag = 0.0;
-    let (mut worst_lin, mut worst_geo) = (0.0f64, 0.0f64);
-    let mut worst_sink = 0.0f64;
+    let mut worst_lin = Linearisation::default();
     let mut unconverged = 0;
     let mut stray_end;
     loop {
@@ -140,135 +326,21 @@ fn main() -> mpmcd::Result<()> {
         if !r.contact.converged {
             unconverged += 1;
         }
-        // For each body contact of the step: the gap its linearisation predicts (fixed
-        // normal, the partner's boundary point carried with the partner's markers) and the
-        // actual end-of-step gap.
-        for c in &s.contacts {
-            let mpmcd::contact::Partner::Body { body: a } = c.a else {
-                continue;
-            };
-            let pa = &prev[a];
-            let np = pa.len();
-            // Nearest segment of the partner at the start.
-            let (mut best, mut seg, mut tt) = (f64::INFINITY, 0, 0.0);
-            for k in 0..np {
-                let (p0, p1) = (pa[k], pa[(k + 1) % np]);
-                let ab = p1 - p0;
-                let t = ((c.point - p0).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                let d = (c.point - (p0 + t * ab)).norm();
-                if d < best {
-                    (best, seg, tt) = (d, k, t);
-                }
-            }
-            let na = &s.bodies[a].surface;
-            let moved = |q: &[Vec2]| q[seg] + tt * (q[(seg + 1) % np] - q[seg]);
-            let da = moved(na) - moved(pa);
-            let xb = s.bodies[c.b].surface[c.marker];
-            let db = xb - c.point;
-            let g_lin = c.gap + c.normal.dot(&(db - da));
-            if let Some((g_end, _)) = mpmcd::body::signed_distance(na, &xb, f64::INFINITY) {
-                worst_lin = worst_lin.max(-g_lin / cell);
-                let slop = s.settings.contact.slop_cells * cell;
-                if g_lin < -slop {
-                    let sink = (c.gap.min(0.0) - g_lin) / cell;
-                    worst_sink = worst_sink.max(sink);
-                }
-                worst_geo = worst_geo.max((g_lin - g_end) / cell);
-            }
-        }
+        linearisation(&s, &prev, cell, &mut worst_lin);
         let t0 = cpu_seconds();
         let h = s.walls[top].point.y - s.walls[bottom].point.y;
         let phi = mpmcd::analysis::measure::particle_volume(&s) / (width * h);
         let sigma = s.walls[bottom].normal_force() / width;
         sweeps += r.contact_iterations;
-        let n = s.bodies.len();
-        let (mut dl, mut ds, mut dc) = (0.0f64, 0.0f64, 0.0f64);
-        for i in 0..n {
-            let (alo, ahi) = s.bodies[i].bounds();
-            for j in i + 1..n {
-                let (blo, bhi) = s.bodies[j].bounds();
-                if alo.x > bhi.x || alo.y > bhi.y || ahi.x < blo.x || ahi.y < blo.y {
-                    continue;
-                }
-                let (a, b) = (&s.bodies[i], &s.bodies[j]);
-                let (small, large) = if a.surface.len() < b.surface.len() {
-                    (a, b)
-                } else {
-                    (b, a)
-                };
-                dl = dl.max(depth(large, small, 1));
-                ds = ds.max(depth(small, large, 1));
-                dc = dc.max(depth(
-                    small,
-                    large,
-                    mpmcd::contact::detect::MARKERS_PER_CONTACT,
-                ));
-            }
-        }
-        // Contact markers of the step: deepest end-of-step overlap of a marker that was a
-        // contact with that partner, and of one that was not (a missed contact).
-        let listed: std::collections::HashSet<(usize, usize, usize)> = s
-            .contacts
-            .iter()
-            .filter_map(|c| match c.a {
-                mpmcd::contact::Partner::Body { body } => Some((body, c.b, c.marker)),
-                _ => None,
-            })
-            .collect();
-        let (mut d_in, mut d_out) = (0.0f64, 0.0f64);
-        for a in 0..n {
-            let (lo, hi) = s.bodies[a].bounds();
-            for b in 0..n {
-                if a == b {
-                    continue;
-                }
-                for (m, x) in s.bodies[b].surface.iter().enumerate().step_by(4) {
-                    if x.x < lo.x || x.y < lo.y || x.x > hi.x || x.y > hi.y {
-                        continue;
-                    }
-                    if let Some((d, _)) =
-                        mpmcd::body::signed_distance(&s.bodies[a].surface, x, f64::INFINITY)
-                    {
-                        if listed.contains(&(a, b, m)) {
-                            d_in = d_in.max(-d);
-                        } else {
-                            d_out = d_out.max(-d);
-                        }
-                    }
-                }
-            }
-        }
+        let (dl, ds, dc) = pair_depths(&s);
+        let (d_in, d_out) = marker_depths(&s);
         worst_in = worst_in.max(d_in / cell);
         worst_out = worst_out.max(d_out / cell);
         worst_l = worst_l.max(dl / cell);
         worst_s = worst_s.max(ds / cell);
         worst_c = worst_c.max(dc / cell);
         let ov = mpmcd::analysis::measure::overlap_volume(&s);
-        // Volume of material points outside their own body's boundary polyline.
-        let stray: f64 = s
-            .bodies
-            .iter()
-            .map(|b| {
-                b.points
-                    .position
-                    .iter()
-                    .zip(&b.points.volume)
-                    .filter(|(x, _)| {
-                        mpmcd::body::signed_distance(&b.surface, x, f64::INFINITY)
-                            .is_some_and(|(d, _)| d > 0.0)
-                    })
-                    .filter(|(x, _)| {
-                        let near_wall = s.walls.iter().any(|w| w.distance(x) < cell);
-                        match std::env::var("STRAY").as_deref() {
-                            Ok("wall") => near_wall,
-                            Ok("body") => !near_wall,
-                            _ => true,
-                        }
-                    })
-                    .map(|(_, v)| v)
-                    .sum::<f64>()
-            })
-            .sum();
+        let stray = stray_volume(&s, cell);
         stray_end = stray;
         cpu_diag += cpu_seconds() - t0;
         csv += &format!(
@@ -307,12 +379,15 @@ fn main() -> mpmcd::Result<()> {
     }
     println!(
         "{pairing:?} ratio {ratio} dt {dt:.3e} steps {} cpu {cpu:.1} s sweeps/step {:.1} \
-         sigma(0.90) {:.4e} sigma(0.95) {:.4e} depth large-in-small {worst_l:.3} small-in-large {worst_s:.3} (contact markers {worst_c:.3}) cell, overlap volume {:.3e} m²/m at the end; contact markers listed {worst_in:.3} unlisted {worst_out:.3} cell; linearised gap deepest {worst_lin:.3}, nonlinearity up to {worst_geo:.3} cell; deepest sinking of a contact within a step {worst_sink:.3} cell; NLGS unconverged {unconverged}; points outside their own boundary at the end {stray_end:.3e} m²/m",
+         sigma(0.90) {:.4e} sigma(0.95) {:.4e} depth large-in-small {worst_l:.3} small-in-large {worst_s:.3} (contact markers {worst_c:.3}) cell, overlap volume {:.3e} m²/m at the end; contact markers listed {worst_in:.3} unlisted {worst_out:.3} cell; linearised gap deepest {:.3}, nonlinearity up to {:.3} cell; deepest sinking of a contact within a step {:.3} cell; NLGS unconverged {unconverged}; points outside their own boundary at the end {stray_end:.3e} m²/m",
         s.step_count,
         sweeps as f64 / s.step_count as f64,
         at(&phis, &sigs, 0.90),
         at(&phis, &sigs, 0.95),
         mpmcd::analysis::measure::overlap_volume(&s),
+        worst_lin.lin,
+        worst_lin.geo,
+        worst_lin.sink,
     );
     Ok(())
 }
