@@ -389,10 +389,7 @@ impl Scaled<'_> {
                 ap,
                 ..
             } = it;
-            for i in 0..x.len() {
-                x[i] -= a_cg * p[i];
-                g[i] -= a_cg * ap[i];
-            }
+            step_along(x, g, p, ap, a_cg);
             let norms = self.split(x, g, phi, beta);
             let gamma = if pap > 0.0 { dot(phi, ap) / pap } else { 0.0 };
             for i in 0..x.len() {
@@ -417,10 +414,7 @@ impl Scaled<'_> {
             ap,
             iterations,
         } = it;
-        for i in 0..x.len() {
-            x[i] -= a_f * p[i];
-            g[i] -= a_f * ap[i];
-        }
+        step_along(x, g, p, ap, a_f);
         self.split(x, g, phi, beta);
         for i in 0..x.len() {
             x[i] -= self.alpha_bar * phi[i];
@@ -475,4 +469,13 @@ fn tresca_residual(qp: &Scaled, x: &[f64], g: &[f64]) -> f64 {
         worst = worst.max((qp.s[i] * v).abs());
     }
     worst / qp.p.scale
+}
+
+/// One step of length `a` along the direction p: x ← x − a p and, A being linear, the
+/// gradient g ← g − a (A p), with A p given in `ap`.
+fn step_along(x: &mut [f64], g: &mut [f64], p: &[f64], ap: &[f64], a: f64) {
+    for i in 0..x.len() {
+        x[i] -= a * p[i];
+        g[i] -= a * ap[i];
+    }
 }
