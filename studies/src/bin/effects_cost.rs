@@ -23,9 +23,8 @@ use mpmcd::material::{LinearElastic, Material, VonMises};
 use mpmcd::math::Vec2;
 use mpmcd::pipeline::Stage;
 use mpmcd::Scene;
+use mpmcd_studies::{stage_seconds, warm_up};
 
-/// Steps of compression before measuring, so that the contacts carry load.
-const WARM_UP_STEPS: usize = 20;
 const VARIANTS: [&str; 5] = ["baseline", "plasticity", "friction", "gravity", "all"];
 
 fn scene(variant: &str, count: usize) -> mpmcd::Result<Scene> {
@@ -56,9 +55,7 @@ struct Round {
 
 fn measure(variant: &str, count: usize, steps: usize) -> mpmcd::Result<(Round, String)> {
     let mut s = scene(variant, count)?;
-    for _ in 0..WARM_UP_STEPS {
-        s.step()?;
-    }
+    warm_up(&mut s)?;
     let t = s.timed_steps(steps)?;
     let (step, stages) = (t.step, t.stages);
     let plan = s
@@ -71,11 +68,22 @@ fn measure(variant: &str, count: usize, steps: usize) -> mpmcd::Result<(Round, S
     Ok((Round { step, stages }, plan))
 }
 
-fn main() -> mpmcd::Result<()> {
-    let mut count = 100usize;
-    let mut steps = 10usize;
-    let mut reps = 3usize;
-    let mut out = PathBuf::from("out/effects_cost");
+/// The command line: disc count, timed steps, rounds, output directory.
+struct Options {
+    count: usize,
+    steps: usize,
+    reps: usize,
+    out: PathBuf,
+}
+
+/// Reads the options from the command line; prints the usage and exits on a bad one.
+fn options() -> Options {
+    let mut o = Options {
+        count: 100,
+        steps: 10,
+        reps: 3,
+        out: PathBuf::from("out/effects_cost"),
+    };
     let mut args = std::env::args().skip(1);
     let usage = || -> ! {
         eprintln!("usage: effects_cost [--count N] [--steps N] [--reps N] [--out DIR]");
@@ -84,37 +92,53 @@ fn main() -> mpmcd::Result<()> {
     while let Some(a) = args.next() {
         let v = args.next().unwrap_or_else(|| usage());
         match a.as_str() {
-            "--count" => count = v.parse().unwrap_or_else(|_| usage()),
-            "--steps" => steps = v.parse().unwrap_or_else(|_| usage()),
-            "--reps" => reps = v.parse().unwrap_or_else(|_| usage()),
-            "--out" => out = PathBuf::from(v),
+            "--count" => o.count = v.parse().unwrap_or_else(|_| usage()),
+            "--steps" => o.steps = v.parse().unwrap_or_else(|_| usage()),
+            "--reps" => o.reps = v.parse().unwrap_or_else(|_| usage()),
+            "--out" => o.out = PathBuf::from(v),
             _ => usage(),
         }
     }
-    if steps == 0 || reps == 0 || count == 0 {
+    if o.steps == 0 || o.reps == 0 || o.count == 0 {
         usage();
     }
-    mpmcd::io::atomic::ensure_dir(&out)?;
+    o
+}
+
+/// Measures every variant in turn, `reps` rounds, on one thread: each variant's rounds,
+/// and its plan as described by the last round.
+fn rounds(o: &Options) -> mpmcd::Result<(Vec<Vec<Round>>, Vec<String>)> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .map_err(|e| mpmcd::Error::Scene(format!("thread pool: {e}")))?;
     let mut rounds: Vec<Vec<Round>> = VARIANTS.iter().map(|_| Vec::new()).collect();
     let mut plans = vec![String::new(); VARIANTS.len()];
-    for _ in 0..reps {
+    for _ in 0..o.reps {
         for (i, v) in VARIANTS.iter().enumerate() {
-            let (r, plan) = pool.install(|| measure(v, count, steps))?;
+            let (r, plan) = pool.install(|| measure(v, o.count, o.steps))?;
             rounds[i].push(r);
             plans[i] = plan;
         }
     }
-    let mut csv = String::from("variant,plan,stage,seconds_per_step,ratio_to_baseline\n");
+    Ok((rounds, plans))
+}
+
+/// The round of median step time of each variant.
+fn medians(rounds: Vec<Vec<Round>>) -> Vec<Round> {
     let mut medians: Vec<Round> = Vec::new();
     for r in rounds {
         let mut r = r;
         r.sort_by(|a, b| a.step.total_cmp(&b.step));
         medians.push(r.swap_remove(r.len() / 2));
     }
+    medians
+}
+
+/// Prints each variant's median step time and ratio to the baseline, and returns the CSV
+/// of the step and stage times (s per step) with their ratios to the baseline's.
+fn report(medians: &[Round], plans: &[String]) -> String {
+    let mut csv = String::from("variant,plan,stage,seconds_per_step,ratio_to_baseline\n");
     let base = medians[0].step;
     for (i, m) in medians.iter().enumerate() {
         println!(
@@ -132,12 +156,7 @@ fn main() -> mpmcd::Result<()> {
             m.step / base
         );
         for (st, sec) in &m.stages {
-            let b = medians[0]
-                .stages
-                .iter()
-                .find(|(s0, _)| s0 == st)
-                .map(|x| x.1)
-                .unwrap_or(f64::NAN);
+            let b = stage_seconds(&medians[0].stages, st);
             csv += &format!(
                 "{},\"{}\",{},{:.6e},{:.4}\n",
                 VARIANTS[i],
@@ -148,7 +167,16 @@ fn main() -> mpmcd::Result<()> {
             );
         }
     }
-    let path = out.join("effects_cost.csv");
+    csv
+}
+
+fn main() -> mpmcd::Result<()> {
+    let o = options();
+    mpmcd::io::atomic::ensure_dir(&o.out)?;
+    let (rounds, plans) = rounds(&o)?;
+    let medians = medians(rounds);
+    let csv = report(&medians, &plans);
+    let path = o.out.join("effects_cost.csv");
     mpmcd::io::atomic::write_atomic(&path, csv.as_bytes())?;
     println!("wrote {}", path.display());
     Ok(())

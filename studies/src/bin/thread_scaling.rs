@@ -10,15 +10,13 @@
 //! `thread_scaling.png` (speedup against threads, whole step and each stage above 1% of
 //! it, with the ideal line). Default output directory: `out/thread_scaling`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::io::plot::{line_plot, Axes, Series, SeriesStyle};
 use mpmcd::pipeline::Stage;
 use mpmcd::Scene;
-
-/// Steps of compression before measuring, so that the contacts carry load.
-const WARM_UP_STEPS: usize = 20;
+use mpmcd_studies::{stage_seconds, warm_up};
 
 fn scene(count: usize) -> mpmcd::Result<Scene> {
     Ok(CompactionBox::default_elastic(count)?.scene)
@@ -47,9 +45,7 @@ fn measure(count: usize, steps: usize, threads: usize) -> mpmcd::Result<Measured
         .map_err(|e| mpmcd::Error::Scene(format!("thread pool of {threads}: {e}")))?;
     pool.install(|| {
         let mut s = scene(count)?;
-        for _ in 0..WARM_UP_STEPS {
-            s.step()?;
-        }
+        warm_up(&mut s)?;
         let c0 = process_cpu();
         let t = s.timed_steps(steps)?;
         let cpu = (process_cpu() - c0) / steps as f64;
@@ -62,11 +58,22 @@ fn measure(count: usize, steps: usize, threads: usize) -> mpmcd::Result<Measured
     })
 }
 
-fn main() -> mpmcd::Result<()> {
-    let mut count = 300usize;
-    let mut steps = 20usize;
-    let mut threads = vec![1usize, 2];
-    let mut out = PathBuf::from("out/thread_scaling");
+/// The command line: disc count, timed steps, thread counts, output directory.
+struct Options {
+    count: usize,
+    steps: usize,
+    threads: Vec<usize>,
+    out: PathBuf,
+}
+
+/// Reads the options from the command line; prints the usage and exits on a bad one.
+fn options() -> Options {
+    let mut o = Options {
+        count: 300,
+        steps: 20,
+        threads: vec![1, 2],
+        out: PathBuf::from("out/thread_scaling"),
+    };
     let mut args = std::env::args().skip(1);
     let usage = || -> ! {
         eprintln!("usage: thread_scaling [--count N] [--steps N] [--threads 1,2,...] [--out DIR]");
@@ -75,43 +82,48 @@ fn main() -> mpmcd::Result<()> {
     while let Some(a) = args.next() {
         let v = args.next().unwrap_or_else(|| usage());
         match a.as_str() {
-            "--count" => count = v.parse().unwrap_or_else(|_| usage()),
-            "--steps" => steps = v.parse().unwrap_or_else(|_| usage()),
+            "--count" => o.count = v.parse().unwrap_or_else(|_| usage()),
+            "--steps" => o.steps = v.parse().unwrap_or_else(|_| usage()),
             "--threads" => {
-                threads = v
+                o.threads = v
                     .split(',')
                     .map(|t| t.trim().parse().unwrap_or_else(|_| usage()))
                     .collect()
             }
-            "--out" => out = PathBuf::from(v),
+            "--out" => o.out = PathBuf::from(v),
             _ => usage(),
         }
     }
-    if steps == 0 || threads.is_empty() || threads.contains(&0) {
+    if o.steps == 0 || o.threads.is_empty() || o.threads.contains(&0) {
         usage();
     }
-    mpmcd::io::atomic::ensure_dir(&out)?;
-    let mut runs = Vec::new();
-    for &t in &threads {
-        let m = measure(count, steps, t)?;
+    o
+}
+
+/// Prints a run's wall and CPU time per step and each stage's time and share of the step.
+fn print_run(m: &Measured) {
+    println!(
+        "{} thread(s): {:.2} ms per step wall, {:.2} ms CPU",
+        m.threads,
+        m.step * 1e3,
+        m.cpu * 1e3
+    );
+    for (st, sec) in &m.stages {
         println!(
-            "{t} thread(s): {:.2} ms per step wall, {:.2} ms CPU",
-            m.step * 1e3,
-            m.cpu * 1e3
+            "  {:18} {:8.3} ms  {:5.1}%",
+            st.name(),
+            sec * 1e3,
+            100.0 * sec / m.step
         );
-        for (st, sec) in &m.stages {
-            println!(
-                "  {:18} {:8.3} ms  {:5.1}%",
-                st.name(),
-                sec * 1e3,
-                100.0 * sec / m.step
-            );
-        }
-        runs.push(m);
     }
+}
+
+/// The CSV of the runs: per thread count the whole step (with its CPU time) and each
+/// stage, in seconds per step, with the speedup against the first run.
+fn csv(runs: &[Measured]) -> String {
     let base = &runs[0];
     let mut csv = String::from("threads,stage,seconds_per_step,speedup,cpu_seconds_per_step\n");
-    for m in &runs {
+    for m in runs {
         csv += &format!(
             "{},step,{:.6e},{:.4},{:.6e}\n",
             m.threads,
@@ -120,24 +132,17 @@ fn main() -> mpmcd::Result<()> {
             m.cpu
         );
         for (st, sec) in &m.stages {
-            let b = base
-                .stages
-                .iter()
-                .find(|(s0, _)| s0 == st)
-                .map(|x| x.1)
-                .unwrap_or(f64::NAN);
+            let b = stage_seconds(&base.stages, st);
             csv += &format!("{},{},{:.6e},{:.4},\n", m.threads, st.name(), sec, b / sec);
         }
     }
-    mpmcd::io::atomic::write_atomic(out.join("thread_scaling.csv"), csv.as_bytes())?;
-    println!(
-        "speedup of a step at {} threads: {:.2}",
-        runs.last().unwrap().threads,
-        base.step / runs.last().unwrap().step
-    );
+    csv
+}
 
-    // Speedup t(1)/t(n) of the whole step and of each stage that takes at least 1% of it.
-    let nmax = runs.iter().map(|m| m.threads).max().unwrap_or(1) as f64;
+/// Speedup t(1)/t(n) of the whole step, the ideal line, and the speedup of each stage
+/// that takes at least 1% of the first run's step.
+fn speedup_series(runs: &[Measured], nmax: f64) -> Vec<Series> {
+    let base = &runs[0];
     let mut series = vec![
         Series::new(
             "whole step",
@@ -171,6 +176,13 @@ fn main() -> mpmcd::Result<()> {
             SeriesStyle::LineAndMarkers,
         ));
     }
+    series
+}
+
+/// Writes `thread_scaling.png`: the speedup against the number of threads.
+fn plot(runs: &[Measured], count: usize, out: &Path) -> mpmcd::Result<()> {
+    let nmax = runs.iter().map(|m| m.threads).max().unwrap_or(1) as f64;
+    let series = speedup_series(runs, nmax);
     line_plot(
         out.join("thread_scaling.png"),
         &format!(
@@ -186,6 +198,30 @@ fn main() -> mpmcd::Result<()> {
             ..Default::default()
         },
     )?;
+    Ok(())
+}
+
+fn main() -> mpmcd::Result<()> {
+    let Options {
+        count,
+        steps,
+        threads,
+        out,
+    } = options();
+    mpmcd::io::atomic::ensure_dir(&out)?;
+    let mut runs = Vec::new();
+    for &t in &threads {
+        let m = measure(count, steps, t)?;
+        print_run(&m);
+        runs.push(m);
+    }
+    mpmcd::io::atomic::write_atomic(out.join("thread_scaling.csv"), csv(&runs).as_bytes())?;
+    println!(
+        "speedup of a step at {} threads: {:.2}",
+        runs.last().unwrap().threads,
+        runs[0].step / runs.last().unwrap().step
+    );
+    plot(&runs, count, &out)?;
     println!("wrote {}", out.join("thread_scaling.csv").display());
     Ok(())
 }
