@@ -20,6 +20,7 @@ use mpmcd::generate::packing::PackingSpec;
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::math::Vec2;
 use mpmcd::names::Named;
+use mpmcd::pipeline::StepReport;
 use mpmcd::{Scene, SolverSettings};
 use std::io::Write;
 
@@ -284,7 +285,20 @@ fn setup(
     })
 }
 
-fn main() -> mpmcd::Result<()> {
+/// The command line: pairing, step ratio, disc count, resolution, friction, the packing
+/// fraction to stop at, and the optional CSV path.
+struct Args {
+    pairing: BodyPairing,
+    ratio: f64,
+    count: usize,
+    cells: f64,
+    friction: f64,
+    phi_max: f64,
+    out: Option<String>,
+}
+
+/// Reads the positional arguments (defaults: one_way 1 30 6 0 0.97, no CSV).
+fn args() -> Args {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let pairing = match args.first().map(String::as_str).unwrap_or("one_way") {
         "one_way" => BodyPairing::OneWay,
@@ -292,58 +306,81 @@ fn main() -> mpmcd::Result<()> {
         other => BodyPairing::parse(other).unwrap_or_else(|| panic!("pairing {other}")),
     };
     let num = |i: usize, d: f64| args.get(i).map(|a| a.parse().unwrap()).unwrap_or(d);
-    let ratio = num(1, 1.0);
-    let count = num(2, 30.0) as usize;
-    let cells = num(3, 6.0);
-    let friction = num(4, 0.0);
-    let phi_max = num(5, 0.97);
-    let out = args.get(6).cloned();
+    Args {
+        pairing,
+        ratio: num(1, 1.0),
+        count: num(2, 30.0) as usize,
+        cells: num(3, 6.0),
+        friction: num(4, 0.0),
+        phi_max: num(5, 0.97),
+        out: args.get(6).cloned(),
+    }
+}
 
-    let Setup {
-        scene: mut s,
-        bottom,
-        top,
-        width,
-        dt,
-        switch,
-    } = setup(pairing, ratio, count, cells, friction)?;
-    let cell = s.grid.cell;
+/// What the study gathers over the steps: the CSV rows, the Φ and σ series, the worst
+/// depths (cells), the NLGS sweeps, the CPU seconds spent on the diagnostics, and the
+/// unconverged solves.
+struct Run {
+    csv: String,
+    phis: Vec<f64>,
+    sigs: Vec<f64>,
+    worst_in: f64,
+    worst_out: f64,
+    sweeps: usize,
+    worst_l: f64,
+    worst_s: f64,
+    worst_c: f64,
+    cpu_diag: f64,
+    worst_lin: Linearisation,
+    unconverged: usize,
+    /// Volume of points outside their own boundary after the last step (m²/m).
+    stray_end: f64,
+}
 
-    let mut csv = String::from(
-        "step,phi,stress,stress_top,kinetic_over_elastic_scale,sweeps,contacts,active,depth_large_in_small,depth_small_in_large,depth_small_contact_markers,overlap_volume,particle_volume,kinetic_energy,cpu_s\n",
-    );
-    let (mut phis, mut sigs) = (Vec::new(), Vec::new());
-    let (mut worst_in, mut worst_out) = (0.0f64, 0.0f64);
-    let (mut sweeps, mut worst_l, mut worst_s, mut worst_c) = (0usize, 0.0f64, 0.0f64, 0.0f64);
-    let cpu0 = cpu_seconds();
-    let mut cpu_diag = 0.0;
-    let mut worst_lin = Linearisation::default();
-    let mut unconverged = 0;
-    let mut stray_end;
-    loop {
-        let prev: Vec<Vec<Vec2>> = s.bodies.iter().map(|b| b.surface.clone()).collect();
-        let r = s.step()?;
-        if !r.contact.converged {
-            unconverged += 1;
+impl Run {
+    /// Nothing gathered yet; the CSV holds its header.
+    fn new() -> Run {
+        Run {
+            csv: String::from(
+                "step,phi,stress,stress_top,kinetic_over_elastic_scale,sweeps,contacts,active,depth_large_in_small,depth_small_in_large,depth_small_contact_markers,overlap_volume,particle_volume,kinetic_energy,cpu_s\n",
+            ),
+            phis: Vec::new(),
+            sigs: Vec::new(),
+            worst_in: 0.0,
+            worst_out: 0.0,
+            sweeps: 0,
+            worst_l: 0.0,
+            worst_s: 0.0,
+            worst_c: 0.0,
+            cpu_diag: 0.0,
+            worst_lin: Linearisation::default(),
+            unconverged: 0,
+            stray_end: 0.0,
         }
-        linearisation(&s, &prev, cell, &mut worst_lin);
+    }
+
+    /// The diagnostics of the step just taken: updates the worst depths, adds its CSV row
+    /// and returns its packing fraction and stress on the bottom wall (Pa).
+    fn record_step(&mut self, st: &Setup, r: &StepReport, cpu0: f64) -> (f64, f64) {
+        let (s, top, bottom, width) = (&st.scene, st.top, st.bottom, st.width);
+        let cell = s.grid.cell;
         let t0 = cpu_seconds();
         let h = s.walls[top].point.y - s.walls[bottom].point.y;
-        let phi = mpmcd::analysis::measure::particle_volume(&s) / (width * h);
+        let phi = mpmcd::analysis::measure::particle_volume(s) / (width * h);
         let sigma = s.walls[bottom].normal_force() / width;
-        sweeps += r.contact_iterations;
-        let (dl, ds, dc) = pair_depths(&s);
-        let (d_in, d_out) = marker_depths(&s);
-        worst_in = worst_in.max(d_in / cell);
-        worst_out = worst_out.max(d_out / cell);
-        worst_l = worst_l.max(dl / cell);
-        worst_s = worst_s.max(ds / cell);
-        worst_c = worst_c.max(dc / cell);
-        let ov = mpmcd::analysis::measure::overlap_volume(&s);
-        let stray = stray_volume(&s, cell);
-        stray_end = stray;
-        cpu_diag += cpu_seconds() - t0;
-        csv += &format!(
+        self.sweeps += r.contact_iterations;
+        let (dl, ds, dc) = pair_depths(s);
+        let (d_in, d_out) = marker_depths(s);
+        self.worst_in = self.worst_in.max(d_in / cell);
+        self.worst_out = self.worst_out.max(d_out / cell);
+        self.worst_l = self.worst_l.max(dl / cell);
+        self.worst_s = self.worst_s.max(ds / cell);
+        self.worst_c = self.worst_c.max(dc / cell);
+        let ov = mpmcd::analysis::measure::overlap_volume(s);
+        let stray = stray_volume(s, cell);
+        self.stray_end = stray;
+        self.cpu_diag += cpu_seconds() - t0;
+        self.csv += &format!(
             "{},{phi:.6},{sigma:.6e},{:.6e},{:.4e},{},{},{},{:.5},{:.5},{:.5},{ov:.4e},{:.6e},{:.4e},{:.3}\n",
             s.step_count,
             s.walls[top].normal_force() / width,
@@ -354,40 +391,81 @@ fn main() -> mpmcd::Result<()> {
             dl / cell,
             ds / cell,
             dc / cell,
-            mpmcd::analysis::measure::particle_volume(&s),
+            mpmcd::analysis::measure::particle_volume(s),
             s.kinetic_energy(),
-            cpu_seconds() - cpu0 - cpu_diag
+            cpu_seconds() - cpu0 - self.cpu_diag
         );
-        if switch > 0.0 && phi >= switch {
-            s.settings.dt = dt;
-            if std::env::var("NORETRY").is_ok() {
-                s.settings.dt_min = Some(dt);
-            }
-        }
-        phis.push(phi);
-        sigs.push(sigma);
-        if phi >= phi_max || s.step_count > 20000 {
-            break;
-        }
+        (phi, sigma)
     }
-    let cpu = cpu_seconds() - cpu0 - cpu_diag;
-    if let Some(path) = out {
-        std::fs::File::create(path)
-            .unwrap()
-            .write_all(csv.as_bytes())
-            .unwrap();
-    }
+}
+
+/// Prints the one-line summary of the run, which took `cpu` seconds without the
+/// diagnostics.
+fn print_summary(a: &Args, st: &Setup, run: &Run, cpu: f64) {
+    let (pairing, ratio, dt, s) = (a.pairing, a.ratio, st.dt, &st.scene);
+    let Run {
+        phis,
+        sigs,
+        worst_in,
+        worst_out,
+        sweeps,
+        worst_l,
+        worst_s,
+        worst_c,
+        worst_lin,
+        unconverged,
+        stray_end,
+        ..
+    } = run;
     println!(
         "{pairing:?} ratio {ratio} dt {dt:.3e} steps {} cpu {cpu:.1} s sweeps/step {:.1} \
          sigma(0.90) {:.4e} sigma(0.95) {:.4e} depth large-in-small {worst_l:.3} small-in-large {worst_s:.3} (contact markers {worst_c:.3}) cell, overlap volume {:.3e} m²/m at the end; contact markers listed {worst_in:.3} unlisted {worst_out:.3} cell; linearised gap deepest {:.3}, nonlinearity up to {:.3} cell; deepest sinking of a contact within a step {:.3} cell; NLGS unconverged {unconverged}; points outside their own boundary at the end {stray_end:.3e} m²/m",
         s.step_count,
-        sweeps as f64 / s.step_count as f64,
-        at(&phis, &sigs, 0.90),
-        at(&phis, &sigs, 0.95),
-        mpmcd::analysis::measure::overlap_volume(&s),
+        *sweeps as f64 / s.step_count as f64,
+        at(phis, sigs, 0.90),
+        at(phis, sigs, 0.95),
+        mpmcd::analysis::measure::overlap_volume(s),
         worst_lin.lin,
         worst_lin.geo,
         worst_lin.sink,
     );
+}
+
+fn main() -> mpmcd::Result<()> {
+    let a = args();
+    let mut st = setup(a.pairing, a.ratio, a.count, a.cells, a.friction)?;
+    let cell = st.scene.grid.cell;
+    let mut run = Run::new();
+    let cpu0 = cpu_seconds();
+    loop {
+        let s = &mut st.scene;
+        let prev: Vec<Vec<Vec2>> = s.bodies.iter().map(|b| b.surface.clone()).collect();
+        let r = s.step()?;
+        if !r.contact.converged {
+            run.unconverged += 1;
+        }
+        linearisation(s, &prev, cell, &mut run.worst_lin);
+        let (phi, sigma) = run.record_step(&st, &r, cpu0);
+        let s = &mut st.scene;
+        if st.switch > 0.0 && phi >= st.switch {
+            s.settings.dt = st.dt;
+            if std::env::var("NORETRY").is_ok() {
+                s.settings.dt_min = Some(st.dt);
+            }
+        }
+        run.phis.push(phi);
+        run.sigs.push(sigma);
+        if phi >= a.phi_max || s.step_count > 20000 {
+            break;
+        }
+    }
+    let cpu = cpu_seconds() - cpu0 - run.cpu_diag;
+    if let Some(path) = &a.out {
+        std::fs::File::create(path)
+            .unwrap()
+            .write_all(run.csv.as_bytes())
+            .unwrap();
+    }
+    print_summary(&a, &st, &run, cpu);
     Ok(())
 }
