@@ -16,11 +16,13 @@
 
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion};
 use mpmcd::compaction_box::CompactionBox;
 use mpmcd::math::Vec2;
 use mpmcd::mpm::StepParams;
 use mpmcd::pipeline::stages::{self, Nodal};
+use mpmcd::pipeline::ContactProblem;
 use mpmcd::Scene;
 
 /// Discs in the packing.
@@ -47,12 +49,22 @@ fn pool(n: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
-fn bench_stages(c: &mut Criterion) {
-    // The stage benches run on one thread: the global pool (used by the contact
-    // detection's parallel loops) gets one; the whole-step benches use their own pools.
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build_global();
+/// A bench group timed by the wall clock.
+type Group<'a> = BenchmarkGroup<'a, WallTime>;
+
+/// The packed scene and what the stage benches take from it: the step's parameters, the
+/// cell size (m), the gravity the plan applies (m/s²) and the contact problem of the next
+/// step.
+struct Fixture {
+    s: Scene,
+    p: StepParams,
+    cell: f64,
+    gravity: Vec2,
+    prep: ContactProblem,
+}
+
+/// Packs the scene, builds its contact problem and prints what the scene holds.
+fn fixture() -> Fixture {
     let s = packed_scene();
     let p = params(&s);
     let cell = s.grid.cell;
@@ -71,12 +83,28 @@ fn bench_stages(c: &mut Criterion) {
         active,
         s.solver_summary()
     );
+    Fixture {
+        s,
+        p,
+        cell,
+        gravity,
+        prep,
+    }
+}
 
-    let mut g = c.benchmark_group(format!("stages_{COUNT}_discs"));
+/// A bench group of 10 samples, 0.5 s of warm-up and `seconds` of measurement.
+fn group<'a>(c: &'a mut Criterion, name: String, seconds: u64) -> Group<'a> {
+    let mut g = c.benchmark_group(name);
     g.sample_size(10);
     g.warm_up_time(Duration::from_millis(500));
-    g.measurement_time(Duration::from_secs(3));
+    g.measurement_time(Duration::from_secs(seconds));
+    g
+}
 
+/// Benches the stages before the contact solve: particle-to-grid, the assembly (the
+/// material stage and the iteration matrix) and the factorisation.
+fn bench_grid_stages(g: &mut Group, f: &Fixture) {
+    let (s, p, cell, gravity) = (&f.s, &f.p, f.cell, f.gravity);
     let mut solvers = s.contact_problem().expect("contact problem").solvers;
     g.bench_function("particle_to_grid", |b| {
         b.iter(|| stages::particle_to_grid(&mut solvers, &s.bodies, &s.materials, cell, gravity))
@@ -87,9 +115,9 @@ fn bench_stages(c: &mut Criterion) {
     let v: Nodal<Vec2> = solvers.iter().map(|sv| sv.v_n.clone()).collect();
     g.bench_function("assembly", |b| {
         b.iter(|| {
-            let r = stages::material(&mut solvers, &s.bodies, &s.materials, &v, &p);
+            let r = stages::material(&mut solvers, &s.bodies, &s.materials, &v, p);
             for (sv, body) in solvers.iter_mut().zip(&s.bodies) {
-                sv.assemble_iteration_matrix(body, &p);
+                sv.assemble_iteration_matrix(body, p);
             }
             std::hint::black_box(r);
         })
@@ -104,7 +132,12 @@ fn bench_stages(c: &mut Criterion) {
             }
         })
     });
+}
 
+/// Benches the Delassus operator and the NLGS solve (warm-started as in a step), and
+/// prints the solve's contacts, iterations and residual.
+fn bench_contact_stages(g: &mut Group, f: &Fixture) {
+    let (s, prep) = (&f.s, &f.prep);
     let dims = prep.dims;
     g.bench_function("delassus", |b| {
         b.iter_batched_ref(
@@ -128,21 +161,24 @@ fn bench_stages(c: &mut Criterion) {
             BatchSize::SmallInput,
         )
     });
+}
 
-    // On a fresh copy of the bodies each time (the update moves them).
+/// Benches grid-to-particle, on a fresh copy of the bodies each time (the update moves
+/// them).
+fn bench_grid_to_particle(g: &mut Group, f: &Fixture) {
+    let (s, p, cell, prep) = (&f.s, &f.p, f.cell, &f.prep);
     g.bench_function("grid_to_particle", |b| {
         b.iter_batched_ref(
             || s.bodies.clone(),
-            |bodies| stages::grid_to_particle(&prep.solvers, bodies, &prep.v_free, &p, cell),
+            |bodies| stages::grid_to_particle(&prep.solvers, bodies, &prep.v_free, p, cell),
             BatchSize::LargeInput,
         )
     });
-    g.finish();
+}
 
-    let mut g = c.benchmark_group(format!("step_{COUNT}_discs"));
-    g.sample_size(10);
-    g.warm_up_time(Duration::from_millis(500));
-    g.measurement_time(Duration::from_secs(4));
+/// Benches a whole step of the packed scene on pools of 1 and 2 threads.
+fn bench_step(c: &mut Criterion) {
+    let mut g = group(c, format!("step_{COUNT}_discs"), 4);
     for threads in [1, 2] {
         let tp = pool(threads);
         let mut sc = tp.install(packed_scene);
@@ -151,6 +187,21 @@ fn bench_stages(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+fn bench_stages(c: &mut Criterion) {
+    // The stage benches run on one thread: the global pool (used by the contact
+    // detection's parallel loops) gets one; the whole-step benches use their own pools.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global();
+    let f = fixture();
+    let mut g = group(c, format!("stages_{COUNT}_discs"), 3);
+    bench_grid_stages(&mut g, &f);
+    bench_contact_stages(&mut g, &f);
+    bench_grid_to_particle(&mut g, &f);
+    g.finish();
+    bench_step(c);
 }
 
 criterion_group!(benches, bench_stages);
