@@ -123,13 +123,23 @@ fn bench_grid_stages(g: &mut Group, f: &Fixture) {
         })
     });
 
-    // Assembled by `contact_problem`: the factorisation of the same matrix, again and again.
+    // The factorisation alone: the banded factor overwrites its matrix, so each timed
+    // factorisation follows an untimed assembly of the same matrix.
     let mut solvers = s.contact_problem().expect("contact problem").solvers;
     g.bench_function("factorisation", |b| {
-        b.iter(|| {
-            for (sv, body) in solvers.iter_mut().zip(&s.bodies) {
-                sv.factorize_assembled(body.id, 0).unwrap();
+        b.iter_custom(|iters| {
+            let mut timed = Duration::ZERO;
+            for _ in 0..iters {
+                for (sv, body) in solvers.iter_mut().zip(&s.bodies) {
+                    sv.assemble_iteration_matrix(body, p);
+                }
+                let t0 = std::time::Instant::now();
+                for (sv, body) in solvers.iter_mut().zip(&s.bodies) {
+                    sv.factorize_assembled(body.id, 0).unwrap();
+                }
+                timed += t0.elapsed();
             }
+            timed
         })
     });
 }
