@@ -37,7 +37,7 @@ const MAX_OVERLAP_CELLS: f64 = 0.5;
 /// nodes cannot remove (a boundary marker whose motion is interpolated partly from
 /// unconstrained nodes, e.g. at a body's corner) is kicked at |g|/(hθ) every step. A
 /// block at rest on a wall under gravity bounced off within ~100 steps; see
-/// tests/engine/contact.rs, `block_rests_on_a_wall`. In dense packings overlaps of a sizeable
+/// tests/engine/contact/friction.rs, `block_rests_on_a_wall`. In dense packings overlaps of a sizeable
 /// fraction of a cell appear; pushing them out in one step takes hundreds of m/s and
 /// shattered bodies (non-SPD iteration matrices near Φ = 0.92).
 fn bias(gap: f64, un_start: f64, p: &StepParams, slop: f64, cell: f64) -> f64 {

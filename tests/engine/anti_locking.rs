@@ -2,7 +2,7 @@
 //! strain must keep the consistency of the formulation — exact tangent (finite
 //! differences), no stress under rigid motion, the same uniform stress as the standard
 //! strain in a patch test — and the plan must say what the step does. The disc squeeze
-//! that shows the locking itself is `tests/engine/stability.rs` case 1. Tolerances are justified
+//! that shows the locking itself is `tests/engine/stability/hard_cases.rs` case 1. Tolerances are justified
 //! next to each assert.
 
 use crate::common;
