@@ -9,7 +9,8 @@
 //! units of the explicit limit cell/c_p. Prints a one-line summary (steps, CPU time, mean
 //! sweeps per step, σ at Φ = 0.90 and 0.95, deepest overlaps in cells, overlap volume).
 //! Optional environment variables for the diagnosis: SPEED (top wall, m/s, default 2),
-//! THETA, FLIP, REL (contact relaxation), SWITCH_PHI (run at the explicit limit up to that
+//! THETA, FLIP, REL (contact relaxation), SPACING (contact markers between bodies, cells),
+//! SWITCH_PHI (run at the explicit limit up to that
 //! packing fraction, then at RATIO: the same starting state for every step size), NORETRY
 //! (no adaptive retries: dt_min = dt, so every step is taken at the step asked for),
 //! STRAY = wall | body (count only the points outside their own boundary within a cell of
@@ -251,6 +252,9 @@ fn setup(
     settings.contact.pairing = pairing;
     settings.flip = env_or("FLIP", settings.flip);
     settings.contact.relaxation = env_or("REL", settings.contact.relaxation);
+    // SPACING (cells): the spacing of the contact markers between bodies, 4 markers a cell.
+    let spacing = env_or("SPACING", settings.contact.body_marker_spacing as f64 / 4.0);
+    settings.contact.body_marker_spacing = (4.0 * spacing).round().max(1.0) as usize;
     settings.theta = std::env::var("THETA")
         .ok()
         .and_then(|v| v.parse().ok())
