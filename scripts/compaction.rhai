@@ -63,6 +63,12 @@ let vtk_precision = param("vtk_precision", "float32"); // VTK float type: "float
 let force_chains = param("force_chains", false); // also write contacts.pvd and force_chains.pvd
 let compare = param("compare", false);     // the four materials of Figs. 3–5
 let contact_solver = param("contact_solver", "auto"); // "auto" | "nlgs" | "newton" | "mprgp"
+let body_contact = param("body_contact", "one_way"); // "one_way" | "two_way": which bodies' markers carry contacts
+// Contact markers between bodies every half cell under walls slower than 1 m/s: with one
+// per cell, slow compactions let grains pass into each other (docs/decisions.md, "Slow
+// walls: grains pass into each other with one contact per cell").
+let spacing_default = if speed < 1.0 { 0.5 } else { 1.0 };
+let body_contact_spacing = param("body_contact_spacing", spacing_default); // cells between contact markers (0.25 to 2)
 
 if material != "plastic" && material != "elastic" {
     throw `material = "${material}": allowed "elastic" or "plastic"`;
@@ -108,7 +114,8 @@ for run in runs {
     } else {
         elastic(#{ young: E, poisson: nu, density: rho })
     };
-    let settings = #{ cell: d_mean / cells, dt: dt, friction: friction, contact_solver: contact_solver };
+    let settings = #{ cell: d_mean / cells, dt: dt, friction: friction, contact_solver: contact_solver,
+                      body_contact: body_contact, body_contact_spacing: body_contact_spacing };
     if compare {
         settings.name = run.name;
     }

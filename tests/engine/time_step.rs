@@ -258,6 +258,40 @@ fn very_slow_compaction_at_the_default_step_matches_a_short_one() {
     assert_within_5_percent(&fractions, &runs[0].0, &runs[1].0);
 }
 
+/// Slow walls keep the grains apart: 30 discs (8 cells across the mean diameter)
+/// compacted to Φ = 0.95 at 0.02 m/s and at 0.2 m/s, each at the script's default step
+/// (0.2 cells of wall travel per step) and contact spacing (half a cell below 1 m/s). The
+/// material has no rate and inertia matters less the slower the wall, so σ at Φ = 0.90,
+/// 0.92 and 0.94 must agree within 5% (the bound; measured 2.3 / 1.5 / 3.3%).
+/// With one contact per cell the 0.02 m/s grains passed into each other and σ fell
+/// 23–34% below 0.2 m/s. Why not Φ = 0.93 or 0.95: the 30-disc stress has step-to-step
+/// noise of about 5% there.
+#[test]
+fn slow_compaction_keeps_the_grains_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let fractions = [0.90, 0.92, 0.94];
+    let sigma = |speed: f64| -> Vec<f64> {
+        let sets = [
+            "count=30".to_string(),
+            "cells=8".into(),
+            format!("speed={speed}"),
+            "phi_max=0.95".into(),
+            "vtk_every=1.0".into(),
+        ];
+        let h = run(
+            "compaction.rhai",
+            &dir.path().join(format!("v{speed}")),
+            &sets,
+        );
+        let (phi, sig) = (col(&h, "packing_fraction"), col(&h, "stress"));
+        let s: Vec<f64> = fractions.iter().map(|&f| at(phi, sig, f)).collect();
+        eprintln!("{speed} m/s: σ at Φ = {fractions:?}: {s:?} Pa");
+        s
+    };
+    let (slow, fast) = (sigma(0.02), sigma(0.2));
+    assert_within_5_percent(&fractions, &slow, &fast);
+}
+
 /// Reads a CSV of docs/reference (the independent FEM of studies/fem) into columns.
 fn reference(file: &str) -> Vec<(String, Vec<f64>)> {
     let path = format!("{}/docs/reference/{file}", env!("CARGO_MANIFEST_DIR"));
