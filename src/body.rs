@@ -6,6 +6,7 @@
 use crate::error::{Error, Result};
 use crate::material::MaterialState;
 use crate::math::{Mat2, Vec2};
+use crate::outline::Outline;
 
 /// Material points of one body. Every field's unit is in its doc.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -70,9 +71,8 @@ pub struct Body {
 pub const MAX_POINTS_PER_BODY: usize = 20_000_000;
 
 impl Body {
-    /// A disc of radius `radius` (m) centred at `center`, filled with `per_cell`×`per_cell`
-    /// points per grid cell of size `cell` (points at the cell sub-centres that fall inside
-    /// the disc). Point volumes are scaled so they sum to the exact disc area πR².
+    /// A disc of radius `radius` (m) centred at `center`: [`Body::filled`] with
+    /// [`Outline::Disc`].
     #[allow(clippy::too_many_arguments)]
     pub fn disc(
         id: usize,
@@ -84,68 +84,72 @@ impl Body {
         per_cell: usize,
         velocity: Vec2,
     ) -> Result<Body> {
-        if !(radius > 0.0 && radius.is_finite()) {
-            return Err(Error::range("radius", radius, "allowed (0, inf) m"));
-        }
-        if !(center.x.is_finite() && center.y.is_finite()) {
-            return Err(Error::range(
-                "center",
-                format!("[{}, {}]", center.x, center.y),
-                "finite coordinates in m",
-            ));
-        }
+        let outline = Outline::Disc { center, radius };
+        Body::filled(id, material, density, &outline, cell, per_cell, velocity)
+    }
+
+    /// A body that fills `outline` with `per_cell`×`per_cell` points per grid cell of size
+    /// `cell` (m): the points at the cell sub-centres that fall inside, of density
+    /// `density` (kg/m³) and velocity `velocity` (m/s), their volumes scaled so that they
+    /// sum to the outline's exact area; its boundary markers are the outline's
+    /// ([`Outline::markers`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn filled(
+        id: usize,
+        material: usize,
+        density: f64,
+        outline: &Outline,
+        cell: f64,
+        per_cell: usize,
+        velocity: Vec2,
+    ) -> Result<Body> {
+        outline.check()?;
         if per_cell == 0 || per_cell > 8 {
             return Err(Error::range("points_per_cell", per_cell, "allowed 1 to 8"));
         }
         let sub = cell / per_cell as f64;
-        // Refuse before allocating: the candidate lattice spans (2r/sub + 3)² sites.
-        let span = 2.0 * radius / sub + 3.0;
-        let reach = (center.x.abs().max(center.y.abs()) + radius) / sub;
+        let (lo, hi) = outline.bounds();
+        // Refuse before allocating: the candidate lattice spans (extent/sub + 3)² sites.
+        let span = outline.extent() / sub + 3.0;
+        let reach = lo.abs().max().max(hi.abs().max()) / sub;
         if !(span * span <= MAX_POINTS_PER_BODY as f64 && reach < 1e15) {
             return Err(Error::Scene(format!(
-                "a disc of radius {radius} m on points {sub:e} m apart (cell {cell:e} m, \
-                 {per_cell}×{per_cell} per cell) has about {:.1e} material points; at most \
-                 {MAX_POINTS_PER_BODY:.0e} per body are allowed: use a larger `cell`",
-                std::f64::consts::PI * (radius / sub).powi(2)
+                "{} on points {sub:e} m apart (cell {cell:e} m, {per_cell}×{per_cell} per \
+                 cell) has about {:.1e} material points; at most {MAX_POINTS_PER_BODY:.0e} \
+                 per body are allowed: use a larger `cell`",
+                outline.describe(),
+                outline.area() / (sub * sub)
             )));
         }
-        let lo_i = ((center.x - radius) / sub).floor() as i64 - 1;
-        let hi_i = ((center.x + radius) / sub).ceil() as i64 + 1;
-        let lo_j = ((center.y - radius) / sub).floor() as i64 - 1;
-        let hi_j = ((center.y + radius) / sub).ceil() as i64 + 1;
+        let lo_i = (lo.x / sub).floor() as i64 - 1;
+        let hi_i = (hi.x / sub).ceil() as i64 + 1;
+        let lo_j = (lo.y / sub).floor() as i64 - 1;
+        let hi_j = (hi.y / sub).ceil() as i64 + 1;
         let mut xs = Vec::new();
         for j in lo_j..=hi_j {
             for i in lo_i..=hi_i {
                 let x = Vec2::new((i as f64 + 0.5) * sub, (j as f64 + 0.5) * sub);
-                if (x - center).norm() < radius {
+                if outline.contains(&x) {
                     xs.push(x);
                 }
             }
         }
         if xs.is_empty() {
             return Err(Error::Scene(format!(
-                "disc of radius {radius} m is smaller than one point spacing ({sub} m): refine `cell`"
+                "{} is smaller than one point spacing ({sub} m): refine `cell`",
+                outline.describe()
             )));
         }
-        let vol = std::f64::consts::PI * radius * radius / xs.len() as f64;
+        let vol = outline.area() / xs.len() as f64;
         let mut points = Points::default();
         for x in xs {
             points.push(x, velocity, vol, density);
         }
-        // Surface markers every quarter cell (at least 16): enough to resolve contact gaps
-        // and curvature at the grid's resolution.
-        let n = ((2.0 * std::f64::consts::PI * radius / (0.25 * cell)).ceil() as usize).max(16);
-        let surface = (0..n)
-            .map(|k| {
-                let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                center + radius * Vec2::new(a.cos(), a.sin())
-            })
-            .collect();
         Ok(Body {
             id,
             material,
             points,
-            surface,
+            surface: outline.markers(cell),
         })
     }
 

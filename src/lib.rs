@@ -18,6 +18,7 @@ pub mod math;
 pub mod memory;
 pub mod mpm;
 pub mod names;
+pub mod outline;
 pub mod output;
 pub mod pipeline;
 pub mod run;
