@@ -50,10 +50,16 @@ fn disc(name: &'static str, sets: Sets, cells: Vec<f64>, ratios: Vec<f64>) -> Ca
     }
 }
 
-/// The 30-disc compaction (`scripts/compaction.rhai`); curve σ(Φ).
-fn compaction(sets: Sets, cells: Vec<f64>, ratios: Vec<f64>, reference: Option<f64>) -> Case {
+/// A 30-disc compaction (`scripts/compaction.rhai`) named `name`; curve σ(Φ).
+fn compaction(
+    name: &'static str,
+    sets: Sets,
+    cells: Vec<f64>,
+    ratios: Vec<f64>,
+    reference: Option<f64>,
+) -> Case {
     Case {
-        name: "compaction30",
+        name,
         script: "scripts/compaction.rhai",
         diameter: compaction_d_mean(),
         sets,
@@ -88,6 +94,20 @@ fn case_sets() -> (Sets, Sets, Sets) {
     (material, plastic, comp_sets)
 }
 
+/// Wall speed of the slow cases (m/s).
+const SLOW_SPEED: f64 = 0.02;
+
+/// `sets` under the slow wall; `strain_max` > 0 also ends the run at that strain (the
+/// disc; the compaction ends at its Φ).
+fn slow(sets: &Sets, strain_max: f64) -> Sets {
+    let mut s = sets.clone();
+    s.push(("speed", format!("{SLOW_SPEED:?}")));
+    if strain_max > 0.0 {
+        s.push(("strain_max", format!("{strain_max:?}")));
+    }
+    s
+}
+
 /// The cases of the study (`quick`: a small grid), those named in `only` if any.
 pub(crate) fn cases(quick: bool, only: &[String]) -> Vec<Case> {
     let (material, plastic, comp_sets) = case_sets();
@@ -100,13 +120,19 @@ pub(crate) fn cases(quick: bool, only: &[String]) -> Vec<Case> {
                 vec![2.0, 10.0, 50.0],
             ),
             disc("disc_plastic", plastic, vec![8.0, 12.0], vec![2.0, 10.0]),
-            compaction(comp_sets, vec![3.0, 4.0], vec![2.0, 10.0], None),
+            compaction(
+                "compaction30",
+                comp_sets,
+                vec![3.0, 4.0],
+                vec![2.0, 10.0],
+                None,
+            ),
         ]
     } else {
         vec![
             disc(
                 "disc_elastic",
-                material,
+                material.clone(),
                 vec![8.0, 12.0, 16.0, 24.0, 32.0],
                 vec![1.0, 3.0, 10.0, 30.0, 100.0],
             ),
@@ -117,10 +143,27 @@ pub(crate) fn cases(quick: bool, only: &[String]) -> Vec<Case> {
                 vec![1.0, 3.0, 10.0, 30.0, 100.0],
             ),
             compaction(
-                comp_sets,
+                "compaction30",
+                comp_sets.clone(),
                 vec![4.0, 6.0, 8.0, 12.0],
                 vec![1.0, 3.0, 10.0, 20.0, 30.0, 100.0],
                 // 12 cells is the shipped default; its own error needs a finer reference.
+                Some(16.0),
+            ),
+            // A slow wall, where an implicit step must pay: the disc from 1× to 1000× the
+            // explicit limit (1000×: 25 steps to ε = 0.10), the compaction at 200× and
+            // 2000× (the script's default step at 0.02 m/s is 1950×).
+            disc(
+                "disc_slow",
+                slow(&material, 0.10),
+                vec![12.0, 24.0],
+                vec![1.0, 10.0, 100.0, 1000.0],
+            ),
+            compaction(
+                "compaction30_slow",
+                slow(&comp_sets, 0.0),
+                vec![8.0, 12.0],
+                vec![200.0, 2000.0],
                 Some(16.0),
             ),
         ]

@@ -19,6 +19,8 @@
 //! - `disc_elastic`: `scripts/single_disc.rhai`, E = 10 MPa, ν = 0.45; curve σyy(ε).
 //! - `disc_plastic`: the same disc, von Mises with σy = 0.4 MPa, H = 1 MPa; curve σyy(ε).
 //! - `compaction30`: `scripts/compaction.rhai --set count=30`, elastic; curve σ(Φ).
+//! - `disc_slow`, `compaction30_slow`: the elastic disc (to ε = 0.10) and the compaction
+//!   under a 0.02 m/s wall, at 1× to 2000× the explicit limit (full grid only).
 //!
 //! Error of a run: relative L2 distance of its curve to the reference curve (the finest
 //! resolution at the smallest time step of the case: 16 cells for `compaction30`), both interpolated linearly on a

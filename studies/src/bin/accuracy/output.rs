@@ -106,7 +106,8 @@ pub(crate) fn write_plots(runs: &[Run], out: &Path, time: TimeAxis) {
     if let Err(e) = line_plot(
         out.join("accuracy.png"),
         &format!(
-            "Error against {what} time (each curve: dt from 100× down to 1× the explicit limit)"
+            "Error against {what} time (each curve: dt from {} the explicit limit)",
+            step_span(runs, None)
         ),
         x_label,
         y_label,
@@ -120,13 +121,47 @@ pub(crate) fn write_plots(runs: &[Run], out: &Path, time: TimeAxis) {
     for c in names {
         if let Err(e) = line_plot(
             out.join(format!("accuracy_{c}.png")),
-            &format!("{c}: error against {what} time (dt from 100× down to 1× explicit)"),
+            &format!(
+                "{c}: error against {what} time (dt from {} explicit)",
+                step_span(runs, Some(c))
+            ),
             x_label,
             y_label,
             &series_of(Some(c)),
-            axes,
+            Axes {
+                y_range: decades(runs.iter().filter(|r| r.case == c).map(|r| r.error)),
+                ..axes
+            },
         ) {
             eprintln!("accuracy_{c}.png: {e}");
         }
     }
+}
+
+/// "A× down to B×": the largest and the smallest step of the runs of `case` (all runs
+/// when `None`), in multiples of the explicit limit.
+fn step_span(runs: &[Run], case: Option<&str>) -> String {
+    let ratios = runs
+        .iter()
+        .filter(|r| case.is_none_or(|c| c == r.case))
+        .map(|r| r.ratio);
+    let (lo, hi) = ratios.fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+        (lo.min(r), hi.max(r))
+    });
+    format!("{hi}× down to {lo}×")
+}
+
+/// The whole decades that hold the positive finite `errors`, so that a log axis has a
+/// labelled tick at each end; `None` when there is none.
+pub(crate) fn decades(errors: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = errors
+        .filter(|e| e.is_finite() && *e > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), e| {
+            (lo.min(e), hi.max(e))
+        });
+    if hi == 0.0 {
+        return None;
+    }
+    let (a, b) = (lo.log10().floor(), hi.log10().ceil());
+    Some((10f64.powf(a), 10f64.powf(b.max(a + 1.0))))
 }

@@ -29,7 +29,9 @@ pub(crate) fn children_cpu() -> f64 {
     s(u.ru_utime) + s(u.ru_stime)
 }
 
-/// Two columns of a history.csv, by name.
+/// Two columns of a history.csv, by name, and the run's step count: the last row's `step`
+/// (a run recording once per `dt` of time writes fewer rows than steps after a retry), or
+/// the number of rows when there is no `step` column.
 pub(crate) fn read_columns(
     path: &Path,
     x: &str,
@@ -45,7 +47,9 @@ pub(crate) fn read_columns(
             .ok_or(format!("no column {n}"))
     };
     let (ix, iy) = (col(x)?, col(y)?);
+    let is = col("step").ok();
     let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    let mut last_step = None;
     for l in lines {
         let f: Vec<&str> = l.split(',').collect();
         let p = |i: usize| {
@@ -55,8 +59,14 @@ pub(crate) fn read_columns(
         };
         xs.push(p(ix));
         ys.push(p(iy));
+        if let Some(i) = is {
+            last_step = Some(p(i));
+        }
     }
-    let n = xs.len();
+    let n = match last_step {
+        Some(s) if s.is_finite() && s >= 0.0 => s as usize,
+        _ => xs.len(),
+    };
     Ok((xs, ys, n))
 }
 

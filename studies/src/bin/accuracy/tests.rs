@@ -72,3 +72,22 @@ fn p_wave_speed_of_the_scripts_material() {
     // E(1−ν)/(ρ(1+ν)(1−2ν)) = 10e6·0.55/(1000·1.45·0.1) = 37931 m²/s² by hand.
     assert!((p_wave_speed(10e6, 0.45, 1000.0) - 37931.034f64.sqrt()).abs() < 1e-3);
 }
+
+#[test]
+fn a_log_axis_spans_whole_decades_of_the_errors() {
+    use crate::output::decades;
+    // 1.5% and 4.8% lie in one decade: the axis is [1%, 10%], so both ends are labelled.
+    let (lo, hi) = decades([0.015, 0.048, 0.0, f64::NAN].into_iter()).unwrap();
+    assert!(
+        (lo - 0.01).abs() < 1e-15 && (hi - 0.1).abs() < 1e-15,
+        "{lo} {hi}"
+    );
+    // 0.05% to 2.5%: [0.01%, 10%].
+    let (lo, hi) = decades([5e-4, 0.025].into_iter()).unwrap();
+    assert!(
+        (lo - 1e-4).abs() < 1e-18 && (hi - 0.1).abs() < 1e-15,
+        "{lo} {hi}"
+    );
+    // Only the reference (error 0): nothing to draw.
+    assert!(decades([0.0].into_iter()).is_none());
+}
