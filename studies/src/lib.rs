@@ -1,5 +1,6 @@
-//! What the measurement programs share: the warm-up of a scene before it is timed, and the
-//! lookup of one stage's time in a timed run (`Scene::timed_steps`).
+//! What the measurement programs share: the warm-up of a scene before it is timed, the
+//! lookup of one stage's time in a timed run (`Scene::timed_steps`), and the span of the
+//! values a log axis shows.
 
 use mpmcd::pipeline::Stage;
 use mpmcd::Scene;
@@ -22,4 +23,13 @@ pub fn stage_seconds(stages: &[(Stage, f64)], stage: &Stage) -> f64 {
         .find(|(s0, _)| s0 == stage)
         .map(|x| x.1)
         .unwrap_or(f64::NAN)
+}
+
+/// Smallest and largest of the positive finite `vals` (what a log axis can show); `None`
+/// when there is none.
+pub fn positive_span(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = vals
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    (hi > 0.0).then_some((lo, hi))
 }

@@ -145,23 +145,16 @@ fn step_span(runs: &[Run], case: Option<&str>) -> String {
         .iter()
         .filter(|r| case.is_none_or(|c| c == r.case))
         .map(|r| r.ratio);
-    let (lo, hi) = ratios.fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
-        (lo.min(r), hi.max(r))
-    });
-    format!("{hi}× down to {lo}×")
+    match mpmcd_studies::positive_span(ratios) {
+        Some((lo, hi)) => format!("{hi}× down to {lo}×"),
+        None => "no run".to_string(),
+    }
 }
 
 /// The whole decades that hold the positive finite `errors`, so that a log axis has a
 /// labelled tick at each end; `None` when there is none.
 pub(crate) fn decades(errors: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = errors
-        .filter(|e| e.is_finite() && *e > 0.0)
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), e| {
-            (lo.min(e), hi.max(e))
-        });
-    if hi == 0.0 {
-        return None;
-    }
+    let (lo, hi) = mpmcd_studies::positive_span(errors)?;
     let (a, b) = (lo.log10().floor(), hi.log10().ceil());
     Some((10f64.powf(a), 10f64.powf(b.max(a + 1.0))))
 }

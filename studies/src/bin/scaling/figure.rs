@@ -39,10 +39,7 @@ pub(crate) fn log_tick(v: f64, dense: bool) -> String {
 
 /// Log range of positive values with a margin of a factor 1.4.
 pub(crate) fn log_range(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = vals
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    (hi > 0.0).then(|| (lo / 1.4, hi * 1.4))
+    mpmcd_studies::positive_span(vals).map(|(lo, hi)| (lo / 1.4, hi * 1.4))
 }
 
 /// A series of a panel: label, points, and whether a line joins them.
