@@ -58,10 +58,13 @@ impl BandedCholesky {
     /// Factorises in place. Returns the index of the first non-positive pivot on failure.
     ///
     /// Right-looking (outer-product) Cholesky in panels of [`PANEL`] columns: the panel's
-    /// columns are factorised, then the trailing band window receives their rank-[`PANEL`]
-    /// update. Every entry gets its updates a −= l·l in the same order (column by column) as
-    /// the unblocked algorithm, with no reduction, so the result does not depend on the
-    /// panel width or on the vector width the update runs at (the update is compiled for the
+    /// columns are gathered into contiguous columns and factorised there, then the
+    /// trailing band window receives their rank-[`PANEL`] update, [`ROWS`] rows at a time,
+    /// down to the panel's last non-zero row only (the profile of the matrix, which for a
+    /// disc's row-by-row node numbering is narrower than the band near its top and bottom).
+    /// Every entry gets its updates a −= l·l in the same order (column by column) as the
+    /// unblocked algorithm, with no reduction, so the result does not depend on the panel
+    /// width, the row blocking or the vector width the update runs at (compiled for the
     /// widest SIMD the CPU offers, via `pulp`, without fused multiply-adds).
     pub fn factorize(&mut self) -> Result<(), usize> {
         pulp::Arch::new().dispatch(Factorize(self))
@@ -71,65 +74,111 @@ impl BandedCholesky {
     fn factorize_panels(&mut self) -> Result<(), usize> {
         let (n, b) = (self.n, self.b);
         let w = b + 1;
-        // c[p * b + t] = L[j1 + t][j0 + p]: the panel's columns below the panel, gathered.
-        let mut c = vec![0.0f64; PANEL * b.max(1)];
+        // g[p * h + t] = L[j0 + t][j0 + p]: the panel's columns from the panel's first row
+        // to the last row the panel reaches (h = PANEL + b rows), gathered so that the
+        // panel's own work runs on contiguous columns.
+        let h = PANEL + b;
+        let mut g = vec![0.0f64; PANEL * h];
         let l = &mut self.l;
         let mut j0 = 0;
         while j0 < n {
             let j1 = (j0 + PANEL).min(n);
+            let np = j1 - j0;
+            // Rows j0 ..= imax are the ones the panel's columns reach.
+            let imax = (j1 - 1 + b).min(n - 1);
+            let rows = imax + 1 - j0;
+            for p in 0..np {
+                let j = j0 + p;
+                let col = &mut g[p * h..p * h + rows];
+                for (t, x) in col.iter_mut().enumerate() {
+                    let i = j0 + t;
+                    *x = if i >= j && i <= j + b {
+                        l[i * w + (j + b - i)]
+                    } else {
+                        0.0
+                    };
+                }
+            }
             // Panel: columns j0..j1, each scaled by its pivot, then applied to the panel's
-            // later columns.
-            for j in j0..j1 {
-                let x = j * w + b;
-                let d = l[x];
+            // later columns (column j reaches rows up to j + b).
+            for p in 0..np {
+                let j = j0 + p;
+                let d = g[p * h + p];
                 if !(d > 0.0) || !d.is_finite() {
                     return Err(j);
                 }
                 let ljj = d.sqrt();
-                l[x] = ljj;
-                let imax = (j + b).min(n - 1);
-                for i in j + 1..=imax {
-                    l[i * w + (j + b - i)] /= ljj;
+                g[p * h + p] = ljj;
+                let reach = (j + b).min(n - 1) + 1 - j0;
+                for x in &mut g[p * h + p + 1..p * h + reach] {
+                    *x /= ljj;
                 }
-                for k in j + 1..j1 {
-                    let lkj = l[k * w + (j + b - k)];
-                    for i in k..=imax {
-                        let lij = l[i * w + (j + b - i)];
-                        l[i * w + (k + b - i)] -= lij * lkj;
+                let (done, later) = g.split_at_mut((p + 1) * h);
+                let cj = &done[p * h..p * h + reach];
+                // Column j reaches row j0 + q only for q < reach (L[k][j] = 0 beyond).
+                for q in p + 1..np.min(reach) {
+                    let lkj = cj[q];
+                    let ck = &mut later[(q - p - 1) * h..(q - p - 1) * h + reach];
+                    for (a, lij) in ck[q..].iter_mut().zip(&cj[q..]) {
+                        *a -= lij * lkj;
                     }
+                }
+            }
+            for p in 0..np {
+                let j = j0 + p;
+                for t in p..rows.min(p + b + 1) {
+                    let i = j0 + t;
+                    l[i * w + (j + b - i)] = g[p * h + t];
                 }
             }
             // Trailing window: rows i and columns k in j1 ..= j1 − 1 + b (the panel's
             // reach), k ≤ i, a_ik −= Σ_p L[i][j0+p]·L[k][j0+p] in the order p = 0, 1, …
-            // (L[i][j] = 0 beyond the band, i > j + b).
-            let np = j1 - j0;
-            let imax = (j1 - 1 + b).min(n - 1);
-            if j1 <= imax {
-                let rows = imax + 1 - j1;
-                for p in 0..np {
-                    let j = j0 + p;
-                    for t in 0..rows {
+            // (L[i][j] = 0 beyond the band, i > j + b): c[p] = L[j1 ..][j0 + p].
+            // Only rows up to the panel's last non-zero entry receive an update (a
+            // profile, not the full band: the rows of a disc's narrower node rows end
+            // before the band does); skipping the others skips a −= 0·x.
+            let reached = (0..np)
+                .filter_map(|p| g[p * h..p * h + rows].iter().rposition(|x| *x != 0.0))
+                .max()
+                .map_or(0, |t| t + 1);
+            if np < reached {
+                let rows = reached - np;
+                let c: [&[f64]; PANEL] = std::array::from_fn(|p| {
+                    if p < np {
+                        &g[p * h + np..p * h + np + rows]
+                    } else {
+                        &[]
+                    }
+                });
+                let mut t = 0;
+                if np == PANEL {
+                    // Blocks of ROWS rows share the loads of the panel columns over the
+                    // columns j1 ..= j1 + t that they all hold.
+                    while t + ROWS <= rows {
                         let i = j1 + t;
-                        c[p * b + t] = if i <= j + b {
-                            l[i * w + (j + b - i)]
-                        } else {
-                            0.0
-                        };
+                        let block = &mut l[i * w..(i + ROWS) * w];
+                        let mut it = block.chunks_exact_mut(w);
+                        let mut rws: [&mut [f64]; ROWS] =
+                            std::array::from_fn(|_| it.next().expect("ROWS rows"));
+                        let ci: [[f64; PANEL]; ROWS] =
+                            std::array::from_fn(|r| std::array::from_fn(|p| c[p][t + r]));
+                        // Row i + r holds column j1 + k at offset j1 + k + b − i − r.
+                        rank_panel_update_rows(&mut rws, t, b - t, &ci, &c);
+                        t += ROWS;
                     }
                 }
-                for t in 0..rows {
+                for t in t..rows {
                     let i = j1 + t;
                     // Row i holds columns i − b ..= i; columns j1 ..= i start at j1 + b − i.
                     let row = &mut l[i * w + (j1 + b - i)..i * w + b + 1];
                     if np == PANEL {
-                        let ci: [f64; PANEL] = std::array::from_fn(|p| c[p * b + t]);
-                        let cols: [&[f64]; PANEL] =
-                            std::array::from_fn(|p| &c[p * b..p * b + t + 1]);
+                        let ci: [f64; PANEL] = std::array::from_fn(|p| c[p][t]);
+                        let cols: [&[f64]; PANEL] = std::array::from_fn(|p| &c[p][..t + 1]);
                         rank_panel_update(row, &ci, &cols);
                     } else {
                         for p in 0..np {
-                            let cip = c[p * b + t];
-                            for (a, ck) in row.iter_mut().zip(&c[p * b..p * b + t + 1]) {
+                            let cip = c[p][t];
+                            for (a, ck) in row.iter_mut().zip(&c[p][..t + 1]) {
                                 *a -= cip * ck;
                             }
                         }
@@ -205,6 +254,71 @@ fn rank_panel_update(row: &mut [f64], ci: &[f64; PANEL], cols: &[&[f64]; PANEL])
             a -= ci[p] * cols[p][k];
         }
         row[k] = a;
+    }
+}
+
+/// Rows per block of the trailing update in [`BandedCholesky::factorize`].
+const ROWS: usize = 4;
+
+/// The trailing update of ROWS consecutive band rows i0 + r (r < ROWS), i0 = j1 + `t0`:
+/// row r holds column j1 + k at offset `off` − r + k (`off` = b − t0), and receives
+/// a −= Σ_p ci[r][p]·cols[p][k] for k ≤ t0 + r, the terms subtracted one by one in the
+/// order p = 0, 1, … as in [`rank_panel_update`].
+#[inline(always)]
+fn rank_panel_update_rows(
+    rws: &mut [&mut [f64]; ROWS],
+    t0: usize,
+    off: usize,
+    ci: &[[f64; PANEL]; ROWS],
+    cols: &[&[f64]; PANEL],
+) {
+    // Columns 0 ..= t0 are held by every row of the block.
+    let n = t0 + 1;
+    let cs: [&[f64]; PANEL] = std::array::from_fn(|p| &cols[p][..n]);
+    let [r0, r1, r2, r3] = rws;
+    let (a0, a1, a2, a3) = (
+        &mut r0[off..off + n],
+        &mut r1[off - 1..off - 1 + n],
+        &mut r2[off - 2..off - 2 + n],
+        &mut r3[off - 3..off - 3 + n],
+    );
+    // Lanes of LANES columns, so that the loop vectorises over columns (not rows).
+    const LANES: usize = 4;
+    let full = n / LANES * LANES;
+    let mut k = 0;
+    while k < full {
+        let x: [[f64; LANES]; PANEL] =
+            std::array::from_fn(|p| std::array::from_fn(|e| cs[p][k + e]));
+        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3].into_iter().enumerate() {
+            let mut v: [f64; LANES] = std::array::from_fn(|e| a[k + e]);
+            for p in 0..PANEL {
+                for e in 0..LANES {
+                    v[e] -= ci[r][p] * x[p][e];
+                }
+            }
+            a[k..k + LANES].copy_from_slice(&v);
+        }
+        k += LANES;
+    }
+    for k in full..n {
+        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3].into_iter().enumerate() {
+            let mut v = a[k];
+            for p in 0..PANEL {
+                v -= ci[r][p] * cs[p][k];
+            }
+            a[k] = v;
+        }
+    }
+    // The triangle beyond: row r also holds columns t0 + 1 ..= t0 + r.
+    for r in 1..ROWS {
+        let row = &mut rws[r][off - r..];
+        for k in n..=t0 + r {
+            let mut a = row[k];
+            for p in 0..PANEL {
+                a -= ci[r][p] * cols[p][k];
+            }
+            row[k] = a;
+        }
     }
 }
 

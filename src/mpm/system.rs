@@ -207,6 +207,19 @@ impl BodySolver {
 
     #[inline(always)]
     fn add_point_stiffnesses_impl(&mut self, body: &Body, c: f64) {
+        if self.is_banded() {
+            self.add_point_stiffnesses_in::<true>(body, c)
+        } else {
+            self.add_point_stiffnesses_in::<false>(body, c)
+        }
+    }
+
+    /// [`add_point_stiffnesses`] with `LOWER`: only the stencil pairs (row node k, column
+    /// node l) with k ≥ l are computed and scattered, the band's lower triangle. Active
+    /// slots are numbered row by row like the stencil's nodes, so k ≥ l is slot(k) ≥
+    /// slot(l); the entries computed are the same, in the same order, as with both halves.
+    #[inline(always)]
+    fn add_point_stiffnesses_in<const LOWER: bool>(&mut self, body: &Body, c: f64) {
         let n = body.points.len();
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_unstable_by_key(|&q| {
@@ -220,10 +233,10 @@ impl BodySolver {
             let mut j = i;
             while j < n && self.stencils[order[j]].base == base {
                 let q = order[j];
-                self.point_stiffness(q, c * body.points.volume[q], &mut kb);
+                self.point_stiffness::<LOWER>(q, c * body.points.volume[q], &mut kb);
                 j += 1;
             }
-            self.scatter_stencil_block(order[i], &kb);
+            self.scatter_stencil_block::<LOWER>(order[i], &kb);
             i = j;
         }
     }
@@ -231,9 +244,9 @@ impl BodySolver {
     /// Adds point `q`'s stiffness B_Iᵀ D B_J over its 4×4 stencil nodes, scaled by
     /// `scale` = θ²h² V_q (s² m²/m), with the finite-kinematics correction when there
     /// is one, to the stencil block `kb` (every stencil node, active or not: only the
-    /// active ones are scattered).
+    /// active ones are scattered); with `LOWER`, only the row nodes k ≥ l.
     #[inline(always)]
-    fn point_stiffness(&self, q: usize, scale: f64, kb: &mut StencilBlock) {
+    fn point_stiffness<const LOWER: bool>(&self, q: usize, scale: f64, kb: &mut StencilBlock) {
         let st = &self.stencils[q];
         let d = self.tangents[q] * scale;
         let gx: [f64; 16] = std::array::from_fn(|k| st.g[k].x);
@@ -249,7 +262,7 @@ impl BodySolver {
                 }
             });
             // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I = k, columns (x, y) of node J = l.
-            for k in 0..16 {
+            for k in if LOWER { l } else { 0 }..16 {
                 kb.xx[l][k] += gx[k] * e[0] + gy[k] * e[4];
                 kb.xy[l][k] += gx[k] * e[1] + gy[k] * e[5];
                 kb.yx[l][k] += gy[k] * e[2] + gx[k] * e[4];
@@ -265,7 +278,7 @@ impl BodySolver {
                         scale * (cq[4 * r + 2 * cc] * gx[l] + cq[4 * r + 2 * cc + 1] * gy[l])
                     })
                 });
-                for k in 0..16 {
+                for k in if LOWER { l } else { 0 }..16 {
                     kb.xx[l][k] += gx[k] * cg[0][0] + gy[k] * cg[1][0];
                     kb.xy[l][k] += gx[k] * cg[0][1] + gy[k] * cg[1][1];
                     kb.yx[l][k] += gx[k] * cg[2][0] + gy[k] * cg[3][0];
@@ -278,11 +291,15 @@ impl BodySolver {
     /// Adds the stencil block `kb` (see [`point_stiffness`]) of point `q`'s 4×4 nodes to
     /// the sparse values (column node J = l, row node I = k).
     #[inline(always)]
-    fn scatter_stencil_block(&mut self, q: usize, kb: &StencilBlock) {
+    fn scatter_stencil_block<const LOWER: bool>(&mut self, q: usize, kb: &StencilBlock) {
         let sl = self.slots[q];
         for (l, sj) in active(&sl) {
             let (lx, ly) = ((l % 4) as i64, (l / 4) as i64);
             for (k, si) in active(&sl) {
+                if LOWER && k < l {
+                    continue;
+                }
+                debug_assert!(!LOWER || si >= sj, "slots follow the stencil's node order");
                 let off = ((k / 4) as i64 - ly + 3) * 7 + ((k % 4) as i64 - lx + 3);
                 let e = [kb.xx[l][k], kb.yx[l][k], kb.xy[l][k], kb.yy[l][k]];
                 self.add_block(si, sj, off as usize, e);
