@@ -192,16 +192,37 @@ impl BandedCholesky {
 
     /// Solves LLᵀx = y in place.
     pub fn solve_in_place(&self, y: &mut [f64]) {
-        self.forward_in_place(y, 0);
-        self.backward_in_place(y);
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || {
+                self.forward_impl(y, 0);
+                self.backward_impl(y);
+            },
+        )
     }
 
     /// Solves L z = y in place, for a y whose entries before `start` are zero (the result
     /// is zero there too, and the substitution starts at `start`).
     pub fn forward_in_place(&self, y: &mut [f64], start: usize) {
-        let (n, b) = (self.n, self.b);
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || self.forward_impl(y, start),
+        )
+    }
+
+    /// [`forward_in_place`](Self::forward_in_place), inlined into the caller's instruction
+    /// set (for callers that dispatch themselves).
+    #[inline(always)]
+    pub fn forward_impl(&self, y: &mut [f64], start: usize) {
+        self.forward_rows(y, start, start..self.n);
+    }
+
+    /// Rows `rows` of the forward substitution of a y that is zero before `start`.
+    #[inline(always)]
+    fn forward_rows(&self, y: &mut [f64], start: usize, rows: std::ops::Range<usize>) {
+        let b = self.b;
         let w = b + 1;
-        for i in start..n {
+        for i in rows {
             let k0 = i.saturating_sub(b).max(start);
             let r = i * w + (k0 + b - i);
             let s = y[i] - dot(&self.l[r..r + (i - k0)], &y[k0..i]);
@@ -209,8 +230,114 @@ impl BandedCholesky {
         }
     }
 
+    /// [`forward_in_place`](Self::forward_in_place) for the columns of `z` (n × m,
+    /// column-major), column c zero before `starts[c]`. Columns of similar start are
+    /// substituted [`COLUMNS`] at a time, their dot products interleaved so that they
+    /// do not wait on one another; each column's sums are those of
+    /// [`forward_in_place`](Self::forward_in_place), in the same order, so the result
+    /// is the same to the bit.
+    pub fn forward_columns(&self, z: &mut [f64], starts: &[usize]) {
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || self.forward_columns_impl(z, starts),
+        )
+    }
+
+    #[inline(always)]
+    fn forward_columns_impl(&self, z: &mut [f64], starts: &[usize]) {
+        let n = self.n;
+        if n == 0 {
+            return;
+        }
+        let mut order: Vec<usize> = (0..starts.len()).collect();
+        order.sort_by_key(|&c| starts[c]);
+        let mut cols: Vec<Option<&mut [f64]>> = z.chunks_mut(n).map(Some).collect();
+        for group in order.chunks(COLUMNS) {
+            if group.len() < COLUMNS {
+                for &c in group {
+                    let y = cols[c].take().expect("column once");
+                    self.forward_impl(y, starts[c]);
+                }
+                continue;
+            }
+            let mut ys: [&mut [f64]; COLUMNS] =
+                std::array::from_fn(|g| cols[group[g]].take().expect("column once"));
+            let st: [usize; COLUMNS] = std::array::from_fn(|g| starts[group[g]]);
+            let last = st.iter().copied().max().unwrap_or(0).min(n);
+            for g in 0..COLUMNS {
+                self.forward_rows(ys[g], st[g], st[g]..last);
+            }
+            for i in last..n {
+                self.forward_row_columns(&mut ys, &st, i);
+            }
+        }
+    }
+
+    /// Row i of the forward substitution of [`COLUMNS`] columns at once (every column's
+    /// start at or before i): [`dot`]'s four partial sums per column, interleaved.
+    #[inline(always)]
+    fn forward_row_columns(&self, ys: &mut [&mut [f64]; COLUMNS], st: &[usize; COLUMNS], i: usize) {
+        let b = self.b;
+        let w = b + 1;
+        let k0: [usize; COLUMNS] = std::array::from_fn(|g| i.saturating_sub(b).max(st[g]));
+        let len: [usize; COLUMNS] = std::array::from_fn(|g| i - k0[g]);
+        let chunks: [usize; COLUMNS] = std::array::from_fn(|g| len[g] / 4);
+        let common = chunks.iter().copied().min().unwrap_or(0);
+        let s: [f64; COLUMNS] = {
+            let a: [&[f64]; COLUMNS] = std::array::from_fn(|g| {
+                let r = i * w + (k0[g] + b - i);
+                &self.l[r..r + len[g]]
+            });
+            let y: [&[f64]; COLUMNS] = std::array::from_fn(|g| &ys[g][k0[g]..i]);
+            let (mut c0, mut c1, mut c2, mut c3) =
+                ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+            let m = 4 * common;
+            let it = a[0][..m]
+                .chunks_exact(4)
+                .zip(y[0][..m].chunks_exact(4))
+                .zip(a[1][..m].chunks_exact(4).zip(y[1][..m].chunks_exact(4)))
+                .zip(a[2][..m].chunks_exact(4).zip(y[2][..m].chunks_exact(4)))
+                .zip(a[3][..m].chunks_exact(4).zip(y[3][..m].chunks_exact(4)));
+            for ((((a0, y0), (a1, y1)), (a2, y2)), (a3, y3)) in it {
+                for e in 0..4 {
+                    c0[e] += a0[e] * y0[e];
+                    c1[e] += a1[e] * y1[e];
+                    c2[e] += a2[e] * y2[e];
+                    c3[e] += a3[e] * y3[e];
+                }
+            }
+            let acc = [c0, c1, c2, c3];
+            std::array::from_fn(|g| {
+                let (ag, yg) = (a[g], y[g]);
+                let mut ac = acc[g];
+                for t in common..chunks[g] {
+                    for e in 0..4 {
+                        ac[e] += ag[4 * t + e] * yg[4 * t + e];
+                    }
+                }
+                let mut s = (ac[0] + ac[1]) + (ac[2] + ac[3]);
+                for k in 4 * chunks[g]..len[g] {
+                    s += ag[k] * yg[k];
+                }
+                s
+            })
+        };
+        let d = self.l[i * w + b];
+        for g in 0..COLUMNS {
+            ys[g][i] = (ys[g][i] - s[g]) / d;
+        }
+    }
+
     /// Solves Lᵀ x = z in place.
     pub fn backward_in_place(&self, y: &mut [f64]) {
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || self.backward_impl(y),
+        )
+    }
+
+    #[inline(always)]
+    fn backward_impl(&self, y: &mut [f64]) {
         let (n, b) = (self.n, self.b);
         let w = b + 1;
         for i in (0..n).rev() {
@@ -257,6 +384,9 @@ fn rank_panel_update(row: &mut [f64], ci: &[f64; PANEL], cols: &[&[f64]; PANEL])
     }
 }
 
+/// Columns substituted together by [`BandedCholesky::forward_columns`].
+pub const COLUMNS: usize = 4;
+
 /// Rows per block of the trailing update in [`BandedCholesky::factorize`].
 const ROWS: usize = 4;
 
@@ -289,7 +419,10 @@ fn rank_panel_update_rows(
     while k < full {
         let x: [[f64; LANES]; PANEL] =
             std::array::from_fn(|p| std::array::from_fn(|e| cs[p][k + e]));
-        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3].into_iter().enumerate() {
+        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3]
+            .into_iter()
+            .enumerate()
+        {
             let mut v: [f64; LANES] = std::array::from_fn(|e| a[k + e]);
             for p in 0..PANEL {
                 for e in 0..LANES {
@@ -301,7 +434,10 @@ fn rank_panel_update_rows(
         k += LANES;
     }
     for k in full..n {
-        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3].into_iter().enumerate() {
+        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3]
+            .into_iter()
+            .enumerate()
+        {
             let mut v = a[k];
             for p in 0..PANEL {
                 v -= ci[r][p] * cs[p][k];
@@ -323,8 +459,9 @@ fn rank_panel_update_rows(
 }
 
 /// Dot product with four independent partial sums, so the compiler can vectorise it
-/// (a single running sum fixes the order of additions and forbids SIMD).
-#[inline]
+/// (a single running sum fixes the order of additions and forbids SIMD). The same sums in
+/// the same order at every vector width.
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
@@ -458,6 +595,34 @@ mod tests {
             assert!((y[i] - z[i]).abs() <= 1e-14 * (1.0 + y[i].abs()), "{i}");
         }
         assert!(z[..30].iter().all(|v| *v == 0.0));
+    }
+
+    /// Several columns substituted together give each column's own substitution bit
+    /// for bit, whatever their starts (equal, spread, beyond the band, a leftover group).
+    #[test]
+    fn forward_columns_reproduce_one_column_at_a_time() {
+        for &(n, b, m) in &[
+            (90usize, 11usize, 9usize),
+            (200, 37, 4),
+            (40, 5, 3),
+            (61, 9, 13),
+        ] {
+            let mut f = irregular(n, b);
+            f.factorize().unwrap();
+            let starts: Vec<usize> = (0..m).map(|c| (c * 37 + (c * c) % 11) % n).collect();
+            let mut z = vec![0.0; n * m];
+            for c in 0..m {
+                for i in starts[c]..n {
+                    z[c * n + i] = ((i * 3 + c * 17) as f64 * 0.29).cos();
+                }
+            }
+            let mut one = z.clone();
+            for (c, col) in one.chunks_mut(n).enumerate() {
+                f.forward_in_place(col, starts[c]);
+            }
+            f.forward_columns(&mut z, &starts);
+            assert_eq!(z, one, "n = {n}, b = {b}, m = {m}");
+        }
     }
 
     #[test]

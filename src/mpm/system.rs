@@ -401,17 +401,21 @@ impl BodySolver {
                 .iter()
                 .map(|col| col.iter().map(|e| e.0).min().unwrap_or(n))
                 .collect();
-            for (c, zc) in z.chunks_mut(n).enumerate() {
-                band.forward_in_place(zc, starts[c]);
-            }
-            for c in 0..m {
-                for a in c..m {
-                    let s = starts[a].max(starts[c]);
-                    let v = dot(&z[a * n + s..(a + 1) * n], &z[c * n + s..(c + 1) * n]);
-                    w[c * m + a] = v;
-                    w[a * m + c] = v;
-                }
-            }
+            band.forward_columns(&mut z, &starts);
+            // The products at the CPU's widest SIMD (`dot`'s sums are the same at any).
+            pulp::Arch::new().dispatch(
+                #[inline(always)]
+                || {
+                    for c in 0..m {
+                        for a in c..m {
+                            let s = starts[a].max(starts[c]);
+                            let v = dot(&z[a * n + s..(a + 1) * n], &z[c * n + s..(c + 1) * n]);
+                            w[c * m + a] = v;
+                            w[a * m + c] = v;
+                        }
+                    }
+                },
+            );
             return w;
         }
         self.solve_in_place(&mut z, m);
