@@ -50,7 +50,11 @@ pub fn solve(
         ..Default::default()
     };
     for it in 1..=settings.max_iterations.max(1) {
-        sweep(contacts, ops, entries, &wcc, &mut z, d, omega);
+        // At the CPU's widest SIMD: the sweep's updates are elementwise, the same at any.
+        pulp::Arch::new().dispatch(
+            #[inline(always)]
+            || sweep(contacts, ops, entries, &wcc, &mut z, d, omega),
+        );
         report.iterations = it;
         report.residual = velocity_residual(contacts, entries, &z, &wcc, d) / scale;
         if report.residual <= settings.tolerance {
@@ -115,6 +119,7 @@ pub(crate) fn diagonal_blocks(
 
 /// One Gauss–Seidel sweep: each contact's local problem solved exactly with the others
 /// frozen, over-relaxed by `omega`, its impulse change added to the body velocities.
+#[inline(always)]
 fn sweep(
     contacts: &mut [Contact],
     ops: &[BodyDelassus],
@@ -149,7 +154,7 @@ fn sweep(
     }
 }
 
-#[inline]
+#[inline(always)]
 fn add_column(z: &mut [f64], op: &BodyDelassus, block: usize, d: usize, r: [f64; 2]) {
     let n = op.ncols();
     for a in 0..d {
