@@ -128,7 +128,8 @@ pub enum ContactSolver {
     Nlgs,
     /// Semismooth Newton ([`newton`]), then MPRGP, then NLGS (see [`solve`]).
     Newton,
-    /// NLGS for half the cap, then Newton, MPRGP and NLGS (see [`solve`]): the default.
+    /// NLGS for half the cap (less when it stalls), then Newton, MPRGP and NLGS (see
+    /// [`solve`]): the default.
     #[default]
     Auto,
     /// MPRGP on the contact QP with the Tresca fixed point for friction ([`mprgp`]),

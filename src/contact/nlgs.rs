@@ -22,6 +22,29 @@ pub fn solve(
     entries: &[Vec<Entry>],
     settings: &ContactSettings,
 ) -> ContactReport {
+    solve_or_stall(contacts, ops, entries, settings, false)
+}
+
+/// Sweeps between two looks at the rate of [`solve_or_stall`].
+pub const STALL_WINDOW: usize = 200;
+
+/// How far past its cap a stalling NLGS must project before it gives up.
+pub const STALL_MARGIN: f64 = 2.0;
+
+/// [`solve`], and with `give_up_on_stall`, gives up early (not converged) when the rate shows that it
+/// cannot converge within its cap: every [`STALL_WINDOW`] sweeps from the second window
+/// on, the best residual of this window against that of the one before gives a rate per
+/// sweep, and if at that rate the tolerance lies more than [`STALL_MARGIN`] times the cap
+/// away (or the best residual did not fall at all), it stops. For the `auto` chain,
+/// whose next method (Newton) then starts at once rather than after the rest of NLGS's
+/// share of the cap.
+pub fn solve_or_stall(
+    contacts: &mut [Contact],
+    ops: &[BodyDelassus],
+    entries: &[Vec<Entry>],
+    settings: &ContactSettings,
+    give_up_on_stall: bool,
+) -> ContactReport {
     let nc = contacts.len();
     if nc == 0 {
         return ContactReport {
@@ -49,7 +72,10 @@ pub fn solve(
         contacts: nc,
         ..Default::default()
     };
-    for it in 1..=settings.max_iterations.max(1) {
+    let cap = settings.max_iterations.max(1);
+    // The best residual so far, and as it was one window ago.
+    let (mut best, mut best_before) = (f64::INFINITY, f64::INFINITY);
+    for it in 1..=cap {
         // At the CPU's widest SIMD: the sweep's updates are elementwise, the same at any.
         pulp::Arch::new().dispatch(
             #[inline(always)]
@@ -61,9 +87,28 @@ pub fn solve(
             report.converged = true;
             break;
         }
+        best = best.min(report.residual);
+        if give_up_on_stall && it % STALL_WINDOW == 0 {
+            if it >= 2 * STALL_WINDOW && stalls(best_before, best, settings.tolerance, it, cap) {
+                break;
+            }
+            best_before = best;
+        }
     }
     report.active = contacts.iter().filter(|c| c.impulse[0] > 0.0).count();
     report
+}
+
+/// Whether a best residual that went from `before` to `now` over the last
+/// [`STALL_WINDOW`] sweeps, at sweep `it`, projects to the tolerance beyond
+/// [`STALL_MARGIN`] × `cap` sweeps (geometric decrease at that window's rate).
+fn stalls(before: f64, now: f64, tolerance: f64, it: usize, cap: usize) -> bool {
+    if !(now < before) {
+        return true;
+    }
+    let rate = (now / before).ln() / STALL_WINDOW as f64; // < 0
+    let to_go = (tolerance / now).ln() / rate; // sweeps, > 0
+    it as f64 + to_go > STALL_MARGIN * cap as f64
 }
 
 /// z_b = W_b R_b: each body's contribution to the contacts' local velocities, from the
@@ -209,4 +254,30 @@ fn local_velocity(c: &Contact, entries: &[Entry], z: &[Vec<f64>], d: usize) -> [
         }
     }
     u
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stall rule: a best residual that does not fall stalls; one falling fast enough
+    /// to reach the tolerance within the margin does not; one falling too slowly does.
+    #[test]
+    fn a_rate_that_cannot_reach_the_tolerance_stalls() {
+        let (tol, cap) = (1e-4, 4000);
+        assert!(stalls(1e-2, 1e-2, tol, 400, cap), "flat");
+        assert!(stalls(1e-2, 2e-2, tol, 400, cap), "rising");
+        // A decade per window: two more windows to go, far within the cap.
+        assert!(!stalls(1e-1, 1e-2, tol, 400, cap));
+        // 1% per window from 1e-2: ln(100)/ln(1/0.99) ≈ 458 windows, far beyond 2 × cap.
+        assert!(stalls(1e-2, 0.99e-2, tol, 400, cap));
+        // Just inside and just outside the margin: to go = 2·cap − it ± 1 window.
+        let go = |sweeps: f64| (tol / 1e-3f64).ln() / sweeps * STALL_WINDOW as f64;
+        let before = |sweeps: f64| 1e-3 / go(sweeps).exp();
+        let it = 1000;
+        let inside = (STALL_MARGIN * cap as f64) - it as f64 - STALL_WINDOW as f64;
+        let outside = (STALL_MARGIN * cap as f64) - it as f64 + STALL_WINDOW as f64;
+        assert!(!stalls(before(inside), 1e-3, tol, it, cap));
+        assert!(stalls(before(outside), 1e-3, tol, it, cap));
+    }
 }

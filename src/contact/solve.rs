@@ -6,7 +6,8 @@
 //! - `"newton"`: semismooth Newton ([`newton`]), then MPRGP ([`mprgp`]) from Newton's best
 //!   iterate if Newton stops without converging, then NLGS for the rest of the cap.
 //! - `"mprgp"`: MPRGP, then Newton, then NLGS.
-//! - `"auto"` (the default): NLGS for half the iteration cap; if it has not converged,
+//! - `"auto"` (the default): NLGS for half the iteration cap, or less when its rate shows
+//!   that it cannot converge within that half ([`nlgs::solve_or_stall`]); if it has not converged,
 //!   Newton from the warm start (not from NLGS's iterate: Newton converges from the warm
 //!   start in far fewer iterations, see docs/decisions.md), then MPRGP, then NLGS from the
 //!   best iterate so far. Problems that NLGS solves are solved by NLGS alone, exactly as
@@ -136,7 +137,17 @@ impl Chain<'_> {
         report: &mut ContactReport,
     ) -> ControlFlow<ContactReport, Impulses> {
         let warm: Vec<[f64; 2]> = contacts.iter().map(|c| c.impulse).collect();
-        let rep = self.nlgs_for(contacts, n.min(self.cap));
+        // Stops early when its rate shows it cannot converge within its share.
+        let rep = nlgs::solve_or_stall(
+            contacts,
+            self.ops,
+            self.entries,
+            &ContactSettings {
+                max_iterations: n.min(self.cap).max(1),
+                ..*self.settings
+            },
+            true,
+        );
         report.iterations = rep.iterations;
         if rep.converged || report.iterations >= self.cap {
             return ControlFlow::Break(ContactReport {

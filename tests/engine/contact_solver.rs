@@ -521,11 +521,11 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
     // sweeps. Frictionless and with μ = 0.3, on every step of the run each method (with
     // its fall-backs) converges within the cap, and where NLGS did not, its answer
     // satisfies the exact laws all the same (the residual recomputed here from the
-    // bodies' blocks).
+    // bodies' blocks). There the auto chain leaves NLGS early for Newton.
     for mu in [0.0, 0.3] {
         let mut s = compaction(6, 12.0, 0.02, mu, ContactSolver::Auto);
         let settings = s.settings.contact;
-        let mut nlgs_failed = 0;
+        let (mut nlgs_failed, mut left_early) = (0, 0);
         each_step_problem(&mut s, 20, |step, p, g, rg| {
             for m in METHODS {
                 let (x, rx) = solved(p, by(m, &settings));
@@ -546,11 +546,25 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
             if !rg.converged {
                 assert_eq!(rg.iterations, settings.max_iterations);
                 nlgs_failed += 1;
+                // The auto chain's first NLGS stage sees that its rate cannot reach the
+                // tolerance within its half of the cap and hands over to Newton early:
+                // where Newton then converged (no MPRGP products), the sweeps before it
+                // are fewer than half the cap.
+                let (_, ra) = solved(p, by(ContactSolver::Auto, &settings));
+                if ra.mprgp == 0 {
+                    let sweeps = ra.iterations - ra.newton;
+                    assert!(
+                        sweeps < settings.max_iterations / 2,
+                        "μ = {mu}, step {step}: auto swept {sweeps} times before Newton"
+                    );
+                    left_early += 1;
+                }
             }
         });
         assert!(
             nlgs_failed > 0,
             "μ = {mu}: no step beyond NLGS's cap: the case tests nothing"
         );
+        assert!(left_early > 0, "μ = {mu}: no step where Newton took over");
     }
 }
