@@ -244,7 +244,8 @@ impl BodySolver {
     /// Adds point `q`'s stiffness B_Iᵀ D B_J over its 4×4 stencil nodes, scaled by
     /// `scale` = θ²h² V_q (s² m²/m), with the finite-kinematics correction when there
     /// is one, to the stencil block `kb` (every stencil node, active or not: only the
-    /// active ones are scattered); with `LOWER`, only the row nodes k ≥ l.
+    /// active ones are scattered); with `LOWER`, only the row nodes from k = l rounded
+    /// down to a multiple of 4 (whole vectors; the pairs k < l are not scattered).
     #[inline(always)]
     fn point_stiffness<const LOWER: bool>(&self, q: usize, scale: f64, kb: &mut StencilBlock) {
         let st = &self.stencils[q];
@@ -262,7 +263,7 @@ impl BodySolver {
                 }
             });
             // K_IJ = B_Iᵀ (D B_J): rows (x, y) of node I = k, columns (x, y) of node J = l.
-            for k in if LOWER { l } else { 0 }..16 {
+            for k in if LOWER { l & !3 } else { 0 }..16 {
                 kb.xx[l][k] += gx[k] * e[0] + gy[k] * e[4];
                 kb.xy[l][k] += gx[k] * e[1] + gy[k] * e[5];
                 kb.yx[l][k] += gy[k] * e[2] + gx[k] * e[4];
@@ -278,7 +279,7 @@ impl BodySolver {
                         scale * (cq[4 * r + 2 * cc] * gx[l] + cq[4 * r + 2 * cc + 1] * gy[l])
                     })
                 });
-                for k in if LOWER { l } else { 0 }..16 {
+                for k in if LOWER { l & !3 } else { 0 }..16 {
                     kb.xx[l][k] += gx[k] * cg[0][0] + gy[k] * cg[1][0];
                     kb.xy[l][k] += gx[k] * cg[0][1] + gy[k] * cg[1][1];
                     kb.yx[l][k] += gx[k] * cg[2][0] + gy[k] * cg[3][0];
