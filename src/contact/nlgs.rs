@@ -31,13 +31,12 @@ pub const STALL_WINDOW: usize = 200;
 /// How far past its cap a stalling NLGS must project before it gives up.
 pub const STALL_MARGIN: f64 = 2.0;
 
-/// [`solve`], and with `give_up_on_stall`, gives up early (not converged) when the rate shows that it
-/// cannot converge within its cap: every [`STALL_WINDOW`] sweeps from the second window
-/// on, the best residual of this window against that of the one before gives a rate per
-/// sweep, and if at that rate the tolerance lies more than [`STALL_MARGIN`] times the cap
-/// away (or the best residual did not fall at all), it stops. For the `auto` chain,
-/// whose next method (Newton) then starts at once rather than after the rest of NLGS's
-/// share of the cap.
+/// [`solve`]; with `give_up_on_stall`, it stops early (not converged) when its rate shows
+/// that it cannot converge within its cap. Every [`STALL_WINDOW`] sweeps from the second
+/// window on, the best residual so far against the best one window earlier gives a rate
+/// per sweep. If at that rate the tolerance lies beyond [`STALL_MARGIN`] times the cap,
+/// or the best residual did not fall, it stops. For the `auto` chain, whose next method
+/// (Newton) then starts at once rather than after the rest of NLGS's share of the cap.
 pub fn solve_or_stall(
     contacts: &mut [Contact],
     ops: &[BodyDelassus],
