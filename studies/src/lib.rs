@@ -25,6 +25,14 @@ pub fn stage_seconds(stages: &[(Stage, f64)], stage: &Stage) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// The whole decades that hold the positive finite `vals`, so that a log axis has a
+/// labelled tick at each end (at least one decade); `None` when there is none.
+pub fn decades(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = positive_span(vals)?;
+    let (a, b) = (lo.log10().floor(), hi.log10().ceil());
+    Some((10f64.powf(a), 10f64.powf(b.max(a + 1.0))))
+}
+
 /// Smallest and largest of the positive finite `vals` (what a log axis can show); `None`
 /// when there is none.
 pub fn positive_span(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {

@@ -151,10 +151,4 @@ fn step_span(runs: &[Run], case: Option<&str>) -> String {
     }
 }
 
-/// The whole decades that hold the positive finite `errors`, so that a log axis has a
-/// labelled tick at each end; `None` when there is none.
-pub(crate) fn decades(errors: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = mpmcd_studies::positive_span(errors)?;
-    let (a, b) = (lo.log10().floor(), hi.log10().ceil());
-    Some((10f64.powf(a), 10f64.powf(b.max(a + 1.0))))
-}
+pub(crate) use mpmcd_studies::decades;

@@ -56,7 +56,11 @@ pub(crate) fn panel<DB: plotters::prelude::DrawingBackend>(
     use plotters::prelude::*;
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let all = || series.iter().flat_map(|s| s.1.iter().copied());
-    let (Some(xr), Some(yr)) = (log_range(all().map(|p| p.0)), log_range(all().map(|p| p.1)))
+    // y over whole decades, so that values within one decade still get labelled ticks.
+    let (Some(xr), Some(yr)) = (
+        log_range(all().map(|p| p.0)),
+        mpmcd_studies::decades(all().map(|p| p.1)),
+    )
     else {
         return Ok(());
     };
