@@ -133,6 +133,10 @@ pub struct BodySolver {
     /// Node reach of the matrix pattern (3: a point couples its 4×4 stencil;
     /// [`FBAR_REACH`] with the projection, whose B̄ spans BBAR × BBAR nodes).
     pattern_reach: i64,
+    /// Largest half-bandwidth factorised banded; `None`: the default limit (tests set a
+    /// smaller one to reach the sparse path on a body small enough to check densely).
+    #[doc(hidden)]
+    pub banded_limit: Option<usize>,
 }
 
 impl BodySolver {

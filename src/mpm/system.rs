@@ -51,8 +51,9 @@ impl pulp::WithSimd for PointStiffnesses<'_> {
 }
 
 /// Bodies whose matrix half-bandwidth is at most this use the banded factorisation, the
-/// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies).
-const BANDED_MAX_BANDWIDTH: usize = 160;
+/// others faer's sparse Cholesky (fill-reducing ordering pays off for large bodies: a
+/// disc of about 60 cells across has b ≈ 390; docs/decisions.md).
+const BANDED_MAX_BANDWIDTH: usize = 400;
 
 impl BodySolver {
     /// The coupling pattern of the active nodes within `reach` nodes: the rank table, the
@@ -82,7 +83,7 @@ impl BodySolver {
         self.symbolic_mat = None;
         self.symbolic = None;
         self.factor = None;
-        if self.bandwidth > BANDED_MAX_BANDWIDTH {
+        if self.bandwidth > self.banded_limit.unwrap_or(BANDED_MAX_BANDWIDTH) {
             self.banded = None;
             let (mut colptr, mut rowidx) = (vec![0usize], Vec::new());
             for j in 0..n {

@@ -265,7 +265,8 @@ fn wall_impulses_balance_the_momentum_change() {
 /// The body's block of the Delassus operator, `BodySolver::compliance`, is HᵀM̂⁻¹H for
 /// sparse columns H like a contact's (a direction spread over 4×4 nodes with spline-like
 /// weights), on the banded factor (a disc 8 cells across) and on the sparse one (27 cells
-/// across, half-bandwidth above the banded limit): compared with a dense LU solve of the
+/// across, with the banded limit lowered below its half-bandwidth so that the sparse path
+/// runs on a body small enough to check densely): compared with a dense LU solve of the
 /// assembled M̂. Both are backward-stable solves of the same SPD matrix, κ(M̂) ≲ 10⁶ here
 /// (θ²h²K against M), so they agree to ~κ·ε ≈ 1e-10 of the largest entry; the bound is
 /// 1e-8. W must also be symmetric to the same bound.
@@ -278,6 +279,7 @@ fn body_compliance_is_the_delassus_block() {
         let body = Body::disc(0, 0, DENSITY, center, radius, cell, 2, Vec2::zeros()).unwrap();
         let p = tangent_params(Kinematics::Small, 0.3);
         let mut s = BodySolver::default();
+        s.banded_limit = Some(160);
         s.particle_to_grid(&body, cell, Vec2::zeros());
         let v = s.v_n.clone();
         s.residual(&body, &elastic(), &v, &p);
@@ -285,7 +287,11 @@ fn body_compliance_is_the_delassus_block() {
         let n = s.ndof();
         let a = nalgebra::DMatrix::from_column_slice(n, n, &s.iteration_matrix_dense());
         s.factorize_assembled(0, 0).unwrap();
-        assert_eq!(s.bandwidth() > 160, label == "sparse", "{label}: path");
+        assert_eq!(
+            s.sparse_pattern().is_some(),
+            label == "sparse",
+            "{label}: path"
+        );
         // 12 contact-like columns: 16 consecutive-ish nodes from a random start.
         let cols: Vec<Vec<(usize, f64)>> = (0..12)
             .map(|_| {
