@@ -60,8 +60,7 @@ pub(crate) fn panel<DB: plotters::prelude::DrawingBackend>(
     let (Some(xr), Some(yr)) = (
         log_range(all().map(|p| p.0)),
         mpmcd_studies::decades(all().map(|p| p.1)),
-    )
-    else {
+    ) else {
         return Ok(());
     };
     let mut chart = ChartBuilder::on(area)
