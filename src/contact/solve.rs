@@ -114,9 +114,16 @@ struct Chain<'a> {
 }
 
 impl Chain<'_> {
-    /// NLGS for `n` sweeps (at least 1) from the contacts' impulses.
-    fn nlgs_for(&self, contacts: &mut [Contact], n: usize) -> ContactReport {
-        nlgs::solve(
+    /// NLGS for `n` sweeps (at least 1) from the contacts' impulses; with
+    /// `give_up_on_stall`, fewer when its rate shows it cannot converge in them
+    /// ([`nlgs::solve_or_stall`]).
+    fn nlgs_for(
+        &self,
+        contacts: &mut [Contact],
+        n: usize,
+        give_up_on_stall: bool,
+    ) -> ContactReport {
+        nlgs::solve_or_stall(
             contacts,
             self.ops,
             self.entries,
@@ -124,6 +131,7 @@ impl Chain<'_> {
                 max_iterations: n.max(1),
                 ..*self.settings
             },
+            give_up_on_stall,
         )
     }
 
@@ -138,16 +146,7 @@ impl Chain<'_> {
     ) -> ControlFlow<ContactReport, Impulses> {
         let warm: Vec<[f64; 2]> = contacts.iter().map(|c| c.impulse).collect();
         // Stops early when its rate shows it cannot converge within its share.
-        let rep = nlgs::solve_or_stall(
-            contacts,
-            self.ops,
-            self.entries,
-            &ContactSettings {
-                max_iterations: n.min(self.cap).max(1),
-                ..*self.settings
-            },
-            true,
-        );
+        let rep = self.nlgs_for(contacts, n.min(self.cap), true);
         report.iterations = rep.iterations;
         if rep.converged || report.iterations >= self.cap {
             return ControlFlow::Break(ContactReport {
@@ -241,7 +240,7 @@ impl Chain<'_> {
             c.impulse = imp;
         }
         let left = self.cap.saturating_sub(report.iterations);
-        let rep = self.nlgs_for(contacts, left);
+        let rep = self.nlgs_for(contacts, left, false);
         ContactReport {
             iterations: report.iterations + rep.iterations,
             newton: report.newton,

@@ -213,7 +213,7 @@ impl BandedCholesky {
     /// [`forward_in_place`](Self::forward_in_place), inlined into the caller's instruction
     /// set (for callers that dispatch themselves).
     #[inline(always)]
-    pub fn forward_impl(&self, y: &mut [f64], start: usize) {
+    fn forward_impl(&self, y: &mut [f64], start: usize) {
         self.forward_rows(y, start, start..self.n);
     }
 
@@ -433,28 +433,16 @@ fn rank_panel_update_rows(
         }
         k += LANES;
     }
-    for k in full..n {
-        for (r, a) in [&mut *a0, &mut *a1, &mut *a2, &mut *a3]
-            .into_iter()
-            .enumerate()
-        {
-            let mut v = a[k];
-            for p in 0..PANEL {
-                v -= ci[r][p] * cs[p][k];
-            }
-            a[k] = v;
-        }
+    // The columns left over from whole lanes, one row at a time.
+    let rest: [&[f64]; PANEL] = std::array::from_fn(|p| &cs[p][full..]);
+    for (r, a) in [a0, a1, a2, a3].into_iter().enumerate() {
+        rank_panel_update(&mut a[full..], &ci[r], &rest);
     }
     // The triangle beyond: row r also holds columns t0 + 1 ..= t0 + r.
     for r in 1..ROWS {
-        let row = &mut rws[r][off - r..];
-        for k in n..=t0 + r {
-            let mut a = row[k];
-            for p in 0..PANEL {
-                a -= ci[r][p] * cols[p][k];
-            }
-            row[k] = a;
-        }
+        let row = &mut rws[r][off - r + n..=off + t0];
+        let beyond: [&[f64]; PANEL] = std::array::from_fn(|p| &cols[p][n..=t0 + r]);
+        rank_panel_update(row, &ci[r], &beyond);
     }
 }
 
