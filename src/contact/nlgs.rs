@@ -76,10 +76,15 @@ pub fn solve_or_stall(
     let (mut best, mut best_before) = (f64::INFINITY, f64::INFINITY);
     for it in 1..=cap {
         // At the CPU's widest SIMD: the sweep's updates are elementwise, the same at any.
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || sweep(contacts, ops, entries, &wcc, &mut z, d, omega),
-        );
+        pulp::Arch::new().dispatch(Sweep {
+            contacts,
+            ops,
+            entries,
+            wcc: &wcc,
+            z: &mut z,
+            d,
+            omega,
+        });
         report.iterations = it;
         report.residual = velocity_residual(contacts, entries, &z, &wcc, d) / scale;
         if report.residual <= settings.tolerance {
@@ -159,6 +164,28 @@ pub(crate) fn diagonal_blocks(
             w
         })
         .collect()
+}
+
+/// [`sweep`] as a `pulp` operation, compiled once per instruction set with the sweep
+/// inlined into each (a closure passed to `dispatch` would stay a separate function,
+/// compiled for the baseline instruction set).
+struct Sweep<'a> {
+    contacts: &'a mut [Contact],
+    ops: &'a [BodyDelassus],
+    entries: &'a [Vec<Entry>],
+    wcc: &'a [[[f64; 2]; 2]],
+    z: &'a mut [Vec<f64>],
+    d: usize,
+    omega: f64,
+}
+
+impl pulp::WithSimd for Sweep<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        sweep(self.contacts, self.ops, self.entries, self.wcc, self.z, self.d, self.omega)
+    }
 }
 
 /// One Gauss–Seidel sweep: each contact's local problem solved exactly with the others

@@ -192,22 +192,13 @@ impl BandedCholesky {
 
     /// Solves LLᵀx = y in place.
     pub fn solve_in_place(&self, y: &mut [f64]) {
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || {
-                self.forward_impl(y, 0);
-                self.backward_impl(y);
-            },
-        )
+        pulp::Arch::new().dispatch(Solve { f: self, y })
     }
 
     /// Solves L z = y in place, for a y whose entries before `start` are zero (the result
     /// is zero there too, and the substitution starts at `start`).
     pub fn forward_in_place(&self, y: &mut [f64], start: usize) {
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || self.forward_impl(y, start),
-        )
+        pulp::Arch::new().dispatch(Forward { f: self, y, start })
     }
 
     /// [`forward_in_place`](Self::forward_in_place), inlined into the caller's instruction
@@ -237,10 +228,7 @@ impl BandedCholesky {
     /// [`forward_in_place`](Self::forward_in_place), in the same order, so the result
     /// is the same to the bit.
     pub fn forward_columns(&self, z: &mut [f64], starts: &[usize]) {
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || self.forward_columns_impl(z, starts),
-        )
+        pulp::Arch::new().dispatch(ForwardColumns { f: self, z, starts })
     }
 
     #[inline(always)]
@@ -330,10 +318,7 @@ impl BandedCholesky {
 
     /// Solves Lᵀ x = z in place.
     pub fn backward_in_place(&self, y: &mut [f64]) {
-        pulp::Arch::new().dispatch(
-            #[inline(always)]
-            || self.backward_impl(y),
-        )
+        pulp::Arch::new().dispatch(Backward { f: self, y })
     }
 
     #[inline(always)]
@@ -352,8 +337,12 @@ impl BandedCholesky {
     }
 }
 
-/// [`BandedCholesky::factorize_panels`] as a `pulp` operation, compiled once per
-/// instruction set (the body is inlined into each).
+// The `pulp` operations below are compiled once per instruction set, each body inlined
+// into each (`#[inline(always)]` on `with_simd` and on the functions it calls). A closure
+// passed to `dispatch` is not: its call shim stays a separate function, compiled for the
+// baseline instruction set.
+
+/// [`BandedCholesky::factorize_panels`] as a `pulp` operation.
 struct Factorize<'a>(&'a mut BandedCholesky);
 
 impl pulp::WithSimd for Factorize<'_> {
@@ -362,6 +351,69 @@ impl pulp::WithSimd for Factorize<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
         self.0.factorize_panels()
+    }
+}
+
+/// [`BandedCholesky::solve_in_place`] as a `pulp` operation.
+struct Solve<'a> {
+    f: &'a BandedCholesky,
+    y: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Solve<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.f.forward_impl(self.y, 0);
+        self.f.backward_impl(self.y);
+    }
+}
+
+/// [`BandedCholesky::forward_in_place`] as a `pulp` operation.
+struct Forward<'a> {
+    f: &'a BandedCholesky,
+    y: &'a mut [f64],
+    start: usize,
+}
+
+impl pulp::WithSimd for Forward<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.f.forward_impl(self.y, self.start)
+    }
+}
+
+/// [`BandedCholesky::forward_columns`] as a `pulp` operation.
+struct ForwardColumns<'a> {
+    f: &'a BandedCholesky,
+    z: &'a mut [f64],
+    starts: &'a [usize],
+}
+
+impl pulp::WithSimd for ForwardColumns<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.f.forward_columns_impl(self.z, self.starts)
+    }
+}
+
+/// [`BandedCholesky::backward_in_place`] as a `pulp` operation.
+struct Backward<'a> {
+    f: &'a BandedCholesky,
+    y: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Backward<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.f.backward_impl(self.y)
     }
 }
 

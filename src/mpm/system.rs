@@ -405,19 +405,13 @@ impl BodySolver {
                 .collect();
             band.forward_columns(&mut z, &starts);
             // The products at the CPU's widest SIMD (`dot`'s sums are the same at any).
-            pulp::Arch::new().dispatch(
-                #[inline(always)]
-                || {
-                    for c in 0..m {
-                        for a in c..m {
-                            let s = starts[a].max(starts[c]);
-                            let v = dot(&z[a * n + s..(a + 1) * n], &z[c * n + s..(c + 1) * n]);
-                            w[c * m + a] = v;
-                            w[a * m + c] = v;
-                        }
-                    }
-                },
-            );
+            pulp::Arch::new().dispatch(Gram {
+                z: &z,
+                starts: &starts,
+                w: &mut w,
+                n,
+                m,
+            });
             return w;
         }
         self.solve_in_place(&mut z, m);
@@ -444,5 +438,32 @@ impl BodySolver {
         }
         let m = MatMut::from_column_major_slice_mut(b, n, ncols);
         self.factor.as_ref().expect("factorised").solve_in_place(m);
+    }
+}
+
+/// W = ZᵀZ for the m columns of Z (n × m, column-major), column c zero before `starts[c]`,
+/// as a `pulp` operation (compiled once per instruction set with the products inlined).
+struct Gram<'a> {
+    z: &'a [f64],
+    starts: &'a [usize],
+    w: &'a mut [f64],
+    n: usize,
+    m: usize,
+}
+
+impl pulp::WithSimd for Gram<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Gram { z, starts, w, n, m } = self;
+        for c in 0..m {
+            for a in c..m {
+                let s = starts[a].max(starts[c]);
+                let v = dot(&z[a * n + s..(a + 1) * n], &z[c * n + s..(c + 1) * n]);
+                w[c * m + a] = v;
+                w[a * m + c] = v;
+            }
+        }
     }
 }
