@@ -24,15 +24,21 @@ pub fn cubic_bspline(xi: f64) -> (f64, f64) {
     }
 }
 
-/// Weights and gradients of one point on its 4×4 nodes.
+/// Weights and gradients of one point on its 4×4 nodes, kept as the tensor-product
+/// factors they are made of: N_I = N(ξ_a) N(η_b) and ∇N_I = (N'(ξ_a) N(η_b),
+/// N(ξ_a) N'(η_b)) / h for node I = (base.0 + a, base.1 + b), index a + 4·b. The 16
+/// weights and gradients are formed on demand by [`w`](Self::w) and [`g`](Self::g), with
+/// the same products every time: 144 bytes per point instead of 400.
 #[derive(Clone, Copy, Debug)]
 pub struct Stencil {
     /// Integer coordinates of the first node (lower-left) of the 4×4 block.
     pub base: [i64; 2],
-    /// N_I for the 16 nodes, index a + 4·b for node (base.0 + a, base.1 + b).
-    pub w: [f64; 16],
-    /// ∇N_I (1/m).
-    pub g: [Vec2; 16],
+    /// N(ξ_a) along x and N(η_b) along y (-).
+    wx: [f64; 4],
+    wy: [f64; 4],
+    /// dN/dx (ξ_a) and dN/dy (η_b) (1/m).
+    dx: [f64; 4],
+    dy: [f64; 4],
 }
 
 impl Stencil {
@@ -55,20 +61,38 @@ impl Stencil {
             wy[k] = w;
             dy[k] = d * inv;
         }
-        let mut w = [0.0; 16];
-        let mut g = [Vec2::zeros(); 16];
-        for b in 0..4 {
-            for a in 0..4 {
-                let k = a + 4 * b;
-                w[k] = wx[a] * wy[b];
-                g[k] = Vec2::new(dx[a] * wy[b], wx[a] * dy[b]);
-            }
-        }
         Stencil {
             base: [bx, by],
-            w,
-            g,
+            wx,
+            wy,
+            dx,
+            dy,
         }
+    }
+
+    /// N_I of stencil node k (-).
+    #[inline(always)]
+    pub fn w(&self, k: usize) -> f64 {
+        self.wx[k % 4] * self.wy[k / 4]
+    }
+
+    /// ∇N_I of stencil node k (1/m).
+    #[inline(always)]
+    pub fn g(&self, k: usize) -> Vec2 {
+        let (a, b) = (k % 4, k / 4);
+        Vec2::new(self.dx[a] * self.wy[b], self.wx[a] * self.dy[b])
+    }
+
+    /// The 16 weights N_I (-), index a + 4·b.
+    #[inline]
+    pub fn weights(&self) -> [f64; 16] {
+        std::array::from_fn(|k| self.w(k))
+    }
+
+    /// The 16 gradients ∇N_I (1/m), index a + 4·b.
+    #[inline]
+    pub fn gradients(&self) -> [Vec2; 16] {
+        std::array::from_fn(|k| self.g(k))
     }
 
     /// Global integer coordinates of stencil node k.
@@ -93,8 +117,8 @@ mod tests {
         ] {
             let p = Vec2::new(x, y);
             let s = Stencil::at(&p, h);
-            let sum: f64 = s.w.iter().sum();
-            let gsum: Vec2 = s.g.iter().sum();
+            let sum: f64 = s.weights().iter().sum();
+            let gsum: Vec2 = s.gradients().iter().sum();
             assert!((sum - 1.0).abs() < 1e-14);
             assert!(gsum.norm() < 1e-10 / h);
             // Σ N_I x_I = x and Σ ∇N_I ⊗ x_I = I.
@@ -103,8 +127,8 @@ mod tests {
             for k in 0..16 {
                 let n = s.node(k);
                 let xi = Vec2::new(n[0] as f64 * h, n[1] as f64 * h);
-                xr += s.w[k] * xi;
-                grad += xi * s.g[k].transpose();
+                xr += s.w(k) * xi;
+                grad += xi * s.g(k).transpose();
             }
             assert!((xr - p).norm() < 1e-15);
             assert!((grad - nalgebra::Matrix2::identity()).norm() < 1e-12);

@@ -108,7 +108,7 @@ impl BodySolver {
             let wv = pts.volume[q];
             pr.volume[ii] += wv;
             for k in 0..16 {
-                pr.grad[ii][k] += wv * st.g[k];
+                pr.grad[ii][k] += wv * st.g(k);
             }
             let (idx, w) = ([id], [1.0]);
             pr.corner.push(idx);
@@ -185,7 +185,7 @@ impl BodySolver {
             let st = &self.stencils[q];
             let c = pts.volume[q] * proj[q];
             for (k, s) in active(&self.slots[q]) {
-                f[s] -= c * st.g[k];
+                f[s] -= c * st.g(k);
             }
         }
         pr.acc_a = acc;
@@ -252,7 +252,7 @@ impl BodySolver {
             sm.push(s_own);
             let vol = pts.volume[q];
             for (k, s) in active(&self.slots[q]) {
-                let g = st.g[k];
+                let g = st.g(k);
                 f[s] -= vol * (stress_force(&sig, &g) - s_own * g);
             }
         }
@@ -300,8 +300,8 @@ impl BodySolver {
             for k in 0..16 {
                 let nd = st.node(k);
                 let idx = (nd[0] - o[0]) as usize + BBAR * (nd[1] - o[1]) as usize;
-                gown[idx] = st.g[k];
-                e[idx] -= st.g[k];
+                gown[idx] = st.g(k);
+                e[idx] -= st.g(k);
             }
             used.clear();
             for l in 0..NB {

@@ -141,7 +141,7 @@ impl BodySolver {
                 }
                 let nd = self.nodes[s];
                 let xi = Vec2::new(nd[0] as f64, nd[1] as f64) * self.cell;
-                let w = st.w[k] * pts.mass[q];
+                let w = st.w(k) * pts.mass[q];
                 acc[s] += w * (pts.displacement[q] + grad_u * (xi - pts.position[q]));
                 wsum[s] += w;
             }

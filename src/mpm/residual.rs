@@ -102,7 +102,7 @@ impl BodySolver {
         let st = &self.stencils[q];
         let mut gd = Mat2::zeros();
         for (k, s) in active(&self.slots[q]) {
-            gd += du[s] * st.g[k].transpose();
+            gd += du[s] * st.g(k).transpose();
         }
         gd
     }
@@ -157,7 +157,7 @@ impl BodySolver {
             let sig = new.stress;
             let vol = pts.volume[q];
             for (k, s) in active(&self.slots[q]) {
-                f[s] -= vol * stress_force(&sig, &st.g[k]);
+                f[s] -= vol * stress_force(&sig, &st.g(k));
             }
         }
         if !self.ghost_lines.is_empty() {

@@ -31,9 +31,9 @@ impl NodeWeights {
         };
         let mut sum = 0.0;
         for k in 0..16 {
-            if st.w[k] > 0.0 {
+            if st.w(k) > 0.0 {
                 if let Some(s) = solver.slot(st.node(k)) {
-                    let w = st.w[k];
+                    let w = st.w(k);
                     out.slots[out.len as usize] = s as u32;
                     out.weights[out.len as usize] = w;
                     out.len += 1;

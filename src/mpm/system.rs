@@ -251,8 +251,8 @@ impl BodySolver {
     fn point_stiffness<const LOWER: bool>(&self, q: usize, scale: f64, kb: &mut StencilBlock) {
         let st = &self.stencils[q];
         let d = self.tangents[q] * scale;
-        let gx: [f64; 16] = std::array::from_fn(|k| st.g[k].x);
-        let gy: [f64; 16] = std::array::from_fn(|k| st.g[k].y);
+        let gx: [f64; 16] = std::array::from_fn(|k| st.g(k).x);
+        let gy: [f64; 16] = std::array::from_fn(|k| st.g(k).y);
         // D·B_J for each stencil node J (3×2), B_J = [[gx,0],[0,gy],[gy,gx]].
         for l in 0..16 {
             let e: [f64; 6] = std::array::from_fn(|i| {

@@ -92,7 +92,7 @@ impl BodySolver {
             let v = pts.volume[p];
             let st = &self.stencils[p];
             for (k, s) in active(&self.slots[p]) {
-                self.f_n[s] -= v * stress_force(&sig, &st.g[k]);
+                self.f_n[s] -= v * stress_force(&sig, &st.g(k));
             }
         }
         let reuse = self.fbar.take().unwrap_or_default();
@@ -119,10 +119,10 @@ impl BodySolver {
             .extend(pts.position.iter().map(|x| Stencil::at(x, cell)));
         for (p, st) in self.stencils.iter().enumerate() {
             for k in 0..16 {
-                if st.w[k] > 0.0 {
+                if st.w(k) > 0.0 {
                     let l = self.patch.local(st.node(k)).expect("stencil inside patch");
-                    mass[l] += st.w[k] * pts.mass[p];
-                    mom[l] += st.w[k] * pts.mass[p] * pts.velocity[p];
+                    mass[l] += st.w(k) * pts.mass[p];
+                    mom[l] += st.w(k) * pts.mass[p] * pts.velocity[p];
                 }
             }
         }
@@ -145,7 +145,7 @@ impl BodySolver {
         for st in &self.stencils {
             let mut s = [NO_SLOT; 16];
             for (k, sk) in s.iter_mut().enumerate() {
-                if st.w[k] > 0.0 {
+                if st.w(k) > 0.0 {
                     let l = self.patch.local(st.node(k)).expect("stencil inside patch");
                     *sk = self.slot_of[l];
                 }
@@ -180,7 +180,7 @@ impl BodySolver {
             let c = pts.volume[p] * (proj[p] - sm[p]);
             let st = &self.stencils[p];
             for (k, s) in active(&self.slots[p]) {
-                self.f_n[s] -= c * st.g[k];
+                self.f_n[s] -= c * st.g(k);
             }
         }
     }
@@ -199,9 +199,9 @@ impl BodySolver {
             let mut dvp = Vec2::zeros();
             let mut dx = Vec2::zeros();
             for (k, s) in active(&self.slots[q]) {
-                vp += st.w[k] * v[s];
-                dvp += st.w[k] * (v[s] - self.v_n[s]);
-                dx += st.w[k] * du[s];
+                vp += st.w(k) * v[s];
+                dvp += st.w(k) * (v[s] - self.v_n[s]);
+                dx += st.w(k) * du[s];
             }
             pts.velocity[q] = p.flip * (pts.velocity[q] + dvp) + (1.0 - p.flip) * vp;
             let dx = dx + spin.offset(&pts.position[q]);

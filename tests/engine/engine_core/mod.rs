@@ -125,8 +125,8 @@ fn dropped_gradient(body: &Body, s: &BodySolver, cell: f64, du: impl Fn(Vec2) ->
         .map(|x| {
             let st = mpmcd::shape::Stencil::at(x, cell);
             (0..16)
-                .filter(|&k| st.w[k] > 0.0 && s.slot(st.node(k)).is_none())
-                .map(|k| st.g[k].norm() * du(node_x(st.node(k), cell)).norm())
+                .filter(|&k| st.w(k) > 0.0 && s.slot(st.node(k)).is_none())
+                .map(|k| st.g(k).norm() * du(node_x(st.node(k), cell)).norm())
                 .sum()
         })
         .collect()
