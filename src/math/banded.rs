@@ -192,13 +192,23 @@ impl BandedCholesky {
 
     /// Solves LLᵀx = y in place.
     pub fn solve_in_place(&self, y: &mut [f64]) {
-        pulp::Arch::new().dispatch(Solve { f: self, y })
+        pulp::Arch::new().dispatch(Substitution {
+            f: self,
+            y,
+            forward_from: Some(0),
+            backward: true,
+        })
     }
 
     /// Solves L z = y in place, for a y whose entries before `start` are zero (the result
     /// is zero there too, and the substitution starts at `start`).
     pub fn forward_in_place(&self, y: &mut [f64], start: usize) {
-        pulp::Arch::new().dispatch(Forward { f: self, y, start })
+        pulp::Arch::new().dispatch(Substitution {
+            f: self,
+            y,
+            forward_from: Some(start),
+            backward: false,
+        })
     }
 
     /// [`forward_in_place`](Self::forward_in_place), inlined into the caller's instruction
@@ -318,7 +328,12 @@ impl BandedCholesky {
 
     /// Solves Lᵀ x = z in place.
     pub fn backward_in_place(&self, y: &mut [f64]) {
-        pulp::Arch::new().dispatch(Backward { f: self, y })
+        pulp::Arch::new().dispatch(Substitution {
+            f: self,
+            y,
+            forward_from: None,
+            backward: true,
+        })
     }
 
     #[inline(always)]
@@ -354,35 +369,28 @@ impl pulp::WithSimd for Factorize<'_> {
     }
 }
 
-/// [`BandedCholesky::solve_in_place`] as a `pulp` operation.
-struct Solve<'a> {
+/// The forward substitution L z = y (of a y zero before `forward_from`) and/or the
+/// backward one Lᵀ x = z, in place, as a `pulp` operation: [`BandedCholesky::solve_in_place`],
+/// [`forward_in_place`](BandedCholesky::forward_in_place) and
+/// [`backward_in_place`](BandedCholesky::backward_in_place).
+struct Substitution<'a> {
     f: &'a BandedCholesky,
     y: &'a mut [f64],
+    forward_from: Option<usize>,
+    backward: bool,
 }
 
-impl pulp::WithSimd for Solve<'_> {
+impl pulp::WithSimd for Substitution<'_> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.f.forward_impl(self.y, 0);
-        self.f.backward_impl(self.y);
-    }
-}
-
-/// [`BandedCholesky::forward_in_place`] as a `pulp` operation.
-struct Forward<'a> {
-    f: &'a BandedCholesky,
-    y: &'a mut [f64],
-    start: usize,
-}
-
-impl pulp::WithSimd for Forward<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.f.forward_impl(self.y, self.start)
+        if let Some(start) = self.forward_from {
+            self.f.forward_impl(self.y, start);
+        }
+        if self.backward {
+            self.f.backward_impl(self.y);
+        }
     }
 }
 
@@ -399,21 +407,6 @@ impl pulp::WithSimd for ForwardColumns<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.f.forward_columns_impl(self.z, self.starts)
-    }
-}
-
-/// [`BandedCholesky::backward_in_place`] as a `pulp` operation.
-struct Backward<'a> {
-    f: &'a BandedCholesky,
-    y: &'a mut [f64],
-}
-
-impl pulp::WithSimd for Backward<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.f.backward_impl(self.y)
     }
 }
 
