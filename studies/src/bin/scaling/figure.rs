@@ -79,6 +79,10 @@ pub(crate) fn panel<DB: plotters::prelude::DrawingBackend>(
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(RGBColor(235, 235, 235))
+        // plotters' default of 10 light lines between log keypoints crowds the last,
+        // partial decade into a grey band; 2 keep the 2–9 grid of a whole decade readable.
+        .max_light_lines(2)
+        .x_labels(6)
         .draw()
         .map_err(e)?;
     for (k, (label, pts, line)) in series.iter().enumerate() {
