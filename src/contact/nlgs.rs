@@ -184,7 +184,15 @@ impl pulp::WithSimd for Sweep<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        sweep(self.contacts, self.ops, self.entries, self.wcc, self.z, self.d, self.omega)
+        sweep(
+            self.contacts,
+            self.ops,
+            self.entries,
+            self.wcc,
+            self.z,
+            self.d,
+            self.omega,
+        )
     }
 }
 
