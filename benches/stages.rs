@@ -159,7 +159,7 @@ fn bench_contact_stages(g: &mut Group, f: &Fixture) {
 
     let mut cs = prep.contacts.clone();
     let (ops, entries) = stages::delassus_operator(&mut cs, &prep.solvers, &prep.v_free, dims);
-    let r = stages::contact_solve(&mut cs.clone(), &ops, &entries, &s.settings.contact);
+    let r = stages::contact_solve(&mut cs.clone(), &ops, &entries, &s.settings.contact, false);
     println!(
         "nlgs: {} contacts, {} iterations to residual {:.1e} (converged: {})",
         r.contacts, r.iterations, r.residual, r.converged
@@ -167,7 +167,7 @@ fn bench_contact_stages(g: &mut Group, f: &Fixture) {
     g.bench_function("nlgs", |b| {
         b.iter_batched_ref(
             || cs.clone(),
-            |cs| stages::contact_solve(cs, &ops, &entries, &s.settings.contact),
+            |cs| stages::contact_solve(cs, &ops, &entries, &s.settings.contact, false),
             BatchSize::SmallInput,
         )
     });

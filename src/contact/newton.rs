@@ -19,9 +19,13 @@
 //! component: an open normal (r_n − (u_n + bias)/W_nn ≤ 0) the identity row, an active
 //! normal the row of W divided by W_nn, a sticking tangent (|r_t − u_t/W_tt| < μ r_n) the
 //! row of W divided by W_tt, a sliding one e_t ∓ μ e_n (the sign of the slip), and a
-//! tangent whose normal impulse is r_n ≤ 0 the identity row. The Newton step J Δr = −F
-//! is solved by sparse LU (faer) on the pattern of W, which does not change during a
-//! solve, so the symbolic analysis is done once per solve.
+//! tangent whose normal impulse is r_n ≤ 0 the identity row. The identity and sliding
+//! rows are solved for directly, which leaves a system on the Delassus rows A. Without
+//! a sliding tangent on an active normal it is D_A⁻¹W_AA + εI (D = diag W), which times
+//! D_A is the symmetric positive definite W_AA + εD_A: it is solved by sparse Cholesky
+//! (faer, lower triangle). With such sliding tangents it is not symmetric and is solved
+//! by sparse LU (faer); so is the symmetric system when its Cholesky factor fails. The
+//! symbolic analysis of either is kept while the set of Delassus rows does not change.
 //!
 //! Regularisation: boundary markers a cell apart make W nearly singular (see [`super::nlgs`]), so
 //! the active rows get ε = [`REGULARISATION`] added on the diagonal of the *Jacobian*
@@ -41,9 +45,9 @@
 //! one sparse matrix of contact space.
 
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::MatMut;
+use faer::{MatMut, Side};
 
 use super::problem::Problem;
 
@@ -71,6 +75,9 @@ pub struct Options {
     pub max_iterations: usize,
     /// ε of the Jacobian regularisation (-).
     pub regularisation: f64,
+    /// Solve a symmetric reduced system by Cholesky (the default); `false`: by LU, as a
+    /// system with sliding tangents (for comparisons).
+    pub cholesky: bool,
 }
 
 impl Default for Options {
@@ -78,6 +85,7 @@ impl Default for Options {
         Options {
             max_iterations: MAX_ITERATIONS,
             regularisation: REGULARISATION,
+            cholesky: true,
         }
     }
 }
@@ -111,17 +119,41 @@ pub struct NewtonOutcome {
     pub stop: Stop,
     /// Relative residual of the returned iterate (-).
     pub residual: f64,
+    /// Newton steps solved by Cholesky and by LU.
+    pub cholesky_solves: usize,
+    pub lu_solves: usize,
 }
 
-/// The reduced Newton system of the last iteration: its rows, pattern and symbolic LU
-/// (reused while the set of Delassus rows does not change).
+/// The reduced Newton system of the last iteration: its Delassus rows, their places, and
+/// per factorisation its pattern and symbolic analysis (each kept while the set of
+/// Delassus rows does not change).
 #[derive(Default)]
 struct Workspace {
     act: Vec<usize>,
     pos: Vec<usize>,
-    pattern: Option<SymbolicSparseColMat<usize>>,
-    symbolic: Option<SymbolicLu<usize>>,
+    /// The whole pattern of W on the Delassus rows and its symbolic LU.
+    lu: Option<(SymbolicSparseColMat<usize>, SymbolicLu<usize>)>,
+    /// The lower triangle of W on the Delassus rows and its symbolic Cholesky.
+    llt: Option<(SymbolicSparseColMat<usize>, SymbolicLlt<usize>)>,
     values: Vec<f64>,
+    /// Steps solved by Cholesky and by LU so far.
+    cholesky_solves: usize,
+    lu_solves: usize,
+}
+
+impl Workspace {
+    /// Takes `act` as the Delassus rows of a system of `m` rows: their places, and no
+    /// symbolic analysis yet.
+    fn place(&mut self, act: Vec<usize>, m: usize) {
+        self.pos.clear();
+        self.pos.resize(m, usize::MAX);
+        for (p, &k) in act.iter().enumerate() {
+            self.pos[k] = p;
+        }
+        self.act = act;
+        self.lu = None;
+        self.llt = None;
+    }
 }
 
 /// F, u and the residual measures at one iterate.
@@ -199,18 +231,49 @@ impl Problem {
     /// The Newton step Δr of J Δr = −F at the iterate (`e` evaluated there, `rows` its
     /// Jacobian rows). The identity and sliding rows are solved for directly (Δr_k = −F_k;
     /// Δr_t = −F_t + c Δr_n), which leaves the system of the Delassus rows A:
-    /// (W_AA + W_AS C)/W_kk + ε I, with S the sliding tangents and C their ±μ, on the
-    /// pattern of W restricted to A. Returns `false` when the factorisation fails.
-    fn step(&self, e: &Eval, rows: &[Row], eps: f64, ws: &mut Workspace, dx: &mut [f64]) -> bool {
+    /// (W_AA + W_AS C)/W_kk + ε I, with S the sliding tangents of active normals and C
+    /// their ±μ, on the pattern of W restricted to A. Without such tangents it is solved
+    /// as W_AA + εD_A by Cholesky, else (or when the Cholesky factor fails) by LU.
+    /// Returns `false` when the factorisation fails.
+    fn step(
+        &self,
+        e: &Eval,
+        rows: &[Row],
+        opts: &Options,
+        ws: &mut Workspace,
+        dx: &mut [f64],
+    ) -> bool {
+        let eps = opts.regularisation;
         let act = known_parts(e, rows, dx);
         if act.is_empty() {
             return true;
         }
-        if ws.act != act && !self.analyse(act, rows.len(), ws) {
-            return false;
+        if ws.act != act {
+            ws.place(act, rows.len());
         }
-        if !self.solve_delassus_rows(e, rows, eps, ws, dx) {
-            return false;
+        // rhs_i = −F_i − (W a)_i / W_ii on A, with a the known parts.
+        let rhs = self.reduced_rhs(e, ws, dx);
+        let symmetric = opts.cholesky
+            && (1..rows.len())
+                .all(|k| !(matches!(rows[k], Row::Slide(_)) && rows[k - 1] == Row::Delassus));
+        let x = match symmetric
+            .then(|| self.solve_cholesky(&rhs, eps, ws))
+            .flatten()
+        {
+            Some(x) => {
+                ws.cholesky_solves += 1;
+                x
+            }
+            None => match self.solve_lu(rhs, rows, eps, ws) {
+                Some(x) => {
+                    ws.lu_solves += 1;
+                    x
+                }
+                None => return false,
+            },
+        };
+        for (&k, xk) in ws.act.iter().zip(&x) {
+            dx[k] = *xk;
         }
         // The sliding tangents of Delassus normals: Δr_t = −F_t + c Δr_n.
         for k in 0..rows.len() {
@@ -223,54 +286,12 @@ impl Problem {
         true
     }
 
-    /// The pattern of the reduced system on the Delassus rows `act` of `m` (W restricted
-    /// to them) and its symbolic LU, stored in `ws`. Returns `false` when the analysis fails.
-    fn analyse(&self, act: Vec<usize>, m: usize, ws: &mut Workspace) -> bool {
-        let (sym, _) = self.w.parts();
-        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-        ws.pos.clear();
-        ws.pos.resize(m, usize::MAX);
-        for (p, &k) in act.iter().enumerate() {
-            ws.pos[k] = p;
-        }
-        let mut col_ptr = Vec::with_capacity(act.len() + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for &j in &act {
-            for k in cp[j]..cp[j + 1] {
-                if ws.pos[ri[k]] != usize::MAX {
-                    row_idx.push(ws.pos[ri[k]]);
-                }
-            }
-            col_ptr.push(row_idx.len());
-        }
-        let na = act.len();
-        let pattern = SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx);
-        let Ok(lu) = SymbolicLu::try_new(pattern.as_ref()) else {
-            return false;
-        };
-        ws.pattern = Some(pattern);
-        ws.symbolic = Some(lu);
-        ws.act = act;
-        true
-    }
-
-    /// Solves the reduced system on the Delassus rows of `ws` (its pattern analysed) for
-    /// their Δr (N·s/m), with the known parts a of the other rows in `dx`: the right-hand
-    /// side is −F_i − (W a)_i / W_ii. Returns `false` when the factorisation fails.
-    fn solve_delassus_rows(
-        &self,
-        e: &Eval,
-        rows: &[Row],
-        eps: f64,
-        ws: &mut Workspace,
-        dx: &mut [f64],
-    ) -> bool {
-        let m = rows.len();
+    /// The right-hand side −F_i − (W a)_i / W_ii of the reduced system on the Delassus
+    /// rows of `ws`, with the known parts a of the other rows in `dx` (N·s/m).
+    fn reduced_rhs(&self, e: &Eval, ws: &Workspace, dx: &[f64]) -> Vec<f64> {
         let (sym, val) = self.w.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-        // rhs_i = −F_i − (W a)_i / W_ii on A.
-        let mut wa = vec![0.0; m];
+        let mut wa = vec![0.0; dx.len()];
         for (j, &aj) in dx.iter().enumerate() {
             if aj != 0.0 {
                 for k in cp[j]..cp[j + 1] {
@@ -278,33 +299,108 @@ impl Problem {
                 }
             }
         }
+        ws.act
+            .iter()
+            .map(|&i| -e.f[i] - wa[i] / self.diag[i])
+            .collect()
+    }
+
+    /// The pattern of W on the Delassus rows of `ws`, column by column: the whole of it,
+    /// or with `lower` its lower triangle.
+    fn reduced_pattern(&self, ws: &Workspace, lower: bool) -> SymbolicSparseColMat<usize> {
+        let (sym, _) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        let mut col_ptr = Vec::with_capacity(ws.act.len() + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for (p, &j) in ws.act.iter().enumerate() {
+            for &i in &ri[cp[j]..cp[j + 1]] {
+                let q = ws.pos[i];
+                if q != usize::MAX && (!lower || q >= p) {
+                    row_idx.push(q);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let na = ws.act.len();
+        SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx)
+    }
+
+    /// Solves the symmetric reduced system (W_AA + εD_A) x = D_A rhs by sparse Cholesky
+    /// (the system D_A⁻¹W_AA + εI times D_A). `None` when the analysis or the factor fails.
+    fn solve_cholesky(&self, rhs: &[f64], eps: f64, ws: &mut Workspace) -> Option<Vec<f64>> {
+        if ws.llt.is_none() {
+            let pattern = self.reduced_pattern(ws, true);
+            let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower).ok()?;
+            ws.llt = Some((pattern, symbolic));
+        }
         let Workspace {
             act,
             pos,
-            pattern,
-            symbolic,
+            llt,
             values,
+            ..
         } = ws;
-        let (Some(pattern), Some(symbolic)) = (&*pattern, &*symbolic) else {
-            return false;
-        };
-        if !self.jacobian_values(rows, eps, act, pos, values) {
-            return false;
+        let (pattern, symbolic) = llt.as_ref()?;
+        let (sym, val) = self.w.parts();
+        let (cp, ri) = (sym.col_ptr(), sym.row_idx());
+        // Column j's lower triangle: W's rows i ≥ j of A, in W's (sorted) row order, which
+        // is the pattern's, since `pos` increases with the row.
+        values.clear();
+        for &j in act.iter() {
+            let (c0, c1) = (cp[j], cp[j + 1]);
+            let first = c0 + ri[c0..c1].partition_point(|&i| i < j);
+            for k in first..c1 {
+                let i = ri[k];
+                if pos[i] == usize::MAX {
+                    continue;
+                }
+                let mut v = val[k];
+                if i == j {
+                    v += eps * self.diag[j];
+                }
+                values.push(v);
+            }
         }
-        let jac = SparseColMatRef::new(pattern.as_ref(), values.as_slice());
-        let Ok(lu) = Lu::try_new_with_symbolic(symbolic.clone(), jac) else {
-            return false;
-        };
+        if values.len() != pattern.row_idx().len() {
+            return None;
+        }
+        let mat = SparseColMatRef::new(pattern.as_ref(), values.as_slice());
+        let llt = Llt::try_new_with_symbolic(symbolic.clone(), mat, Side::Lower).ok()?;
         let mut x: Vec<f64> = act
             .iter()
-            .map(|&i| -e.f[i] - wa[i] / self.diag[i])
+            .zip(rhs)
+            .map(|(&i, b)| self.diag[i] * b)
             .collect();
         let na = x.len();
-        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
-        for (&k, xk) in act.iter().zip(&x) {
-            dx[k] = *xk;
+        llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+
+    /// Solves the reduced system (W_AA + W_AS C)/W_kk + εI of `step` by sparse LU.
+    /// `None` when the analysis or the factor fails.
+    fn solve_lu(
+        &self,
+        rhs: Vec<f64>,
+        rows: &[Row],
+        eps: f64,
+        ws: &mut Workspace,
+    ) -> Option<Vec<f64>> {
+        if ws.lu.is_none() {
+            let pattern = self.reduced_pattern(ws, false);
+            let symbolic = SymbolicLu::try_new(pattern.as_ref()).ok()?;
+            ws.lu = Some((pattern, symbolic));
         }
-        true
+        if !self.jacobian_values(rows, eps, &ws.act, &ws.pos, &mut ws.values) {
+            return None;
+        }
+        let (pattern, symbolic) = ws.lu.as_ref()?;
+        let jac = SparseColMatRef::new(pattern.as_ref(), ws.values.as_slice());
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), jac).ok()?;
+        let mut x = rhs;
+        let na = x.len();
+        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
+        Some(x)
     }
 
     /// The values of the reduced Jacobian (W_AA + W_AS C)/W_kk + ε I on the pattern of
@@ -367,6 +463,7 @@ impl Problem {
         self.eval(r, &mut cur);
         let mut best = (r.clone(), cur.residual);
         let mut iterations = 0;
+        let mut ws = Workspace::default();
         let stop = 'newton: {
             if !cur.merit.is_finite() {
                 break 'newton Stop::NonFinite;
@@ -375,14 +472,13 @@ impl Problem {
                 break 'newton Stop::Converged;
             }
             let mut rows = vec![Row::Identity; m];
-            let mut ws = Workspace::default();
             let mut trial_r = vec![0.0; m];
             let mut dx = vec![0.0; m];
             let mut merits: Vec<f64> = Vec::with_capacity(opts.max_iterations);
             for it in 1..=opts.max_iterations {
                 iterations = it;
                 self.rows(r, &cur, &mut rows);
-                if !self.step(&cur, &rows, opts.regularisation, &mut ws, &mut dx)
+                if !self.step(&cur, &rows, opts, &mut ws, &mut dx)
                     || dx.iter().any(|x| !x.is_finite())
                 {
                     break 'newton Stop::SingularFactor;
@@ -430,6 +526,8 @@ impl Problem {
             converged,
             stop,
             residual: if converged { cur.residual } else { best.1 },
+            cholesky_solves: ws.cholesky_solves,
+            lu_solves: ws.lu_solves,
         }
     }
 }

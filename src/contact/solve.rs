@@ -15,6 +15,11 @@
 //!   bodies' compliance couples all contacts) by the methods whose rate does not degrade
 //!   with that coupling.
 //!
+//! `"auto"` remembers the last step ([`newton_first`]): after a step whose NLGS handed
+//! over to Newton, the next steps start with Newton (the `"newton"` chain), except every
+//! [`NLGS_PROBE_EVERY`]-th step, which runs the whole `"auto"` chain again to see whether
+//! NLGS now converges. On a run where NLGS never hands over, every step is NLGS's alone.
+//!
 //! Every method counts against `max_iterations`: an NLGS sweep, a Newton iteration and an
 //! MPRGP product with W each count one. Every method starts from the warm start (Newton
 //! converges from it where it fails from another method's iterate, see
@@ -34,6 +39,17 @@ enum Method {
     Mprgp,
 }
 
+/// Steps between two `"auto"` steps that try NLGS first while Newton is leading
+/// ([`newton_first`]).
+pub const NLGS_PROBE_EVERY: u64 = 10;
+
+/// Whether the `"auto"` solve of step `step` starts with Newton: the last step's solve
+/// (`last`) needed Newton, because NLGS could not converge within its share, and `step`
+/// is not a multiple of [`NLGS_PROBE_EVERY`].
+pub fn newton_first(last: &ContactReport, step: u64) -> bool {
+    last.newton > 0 && !step.is_multiple_of(NLGS_PROBE_EVERY)
+}
+
 /// Solves for the impulses, warm-started with `contact.impulse`, by the method of
 /// `settings.solver` (see the module docs).
 pub fn solve(
@@ -42,11 +58,26 @@ pub fn solve(
     entries: &[Vec<Entry>],
     settings: &ContactSettings,
 ) -> ContactReport {
+    solve_with(contacts, ops, entries, settings, false)
+}
+
+/// [`solve`]; with `newton_first`, `"auto"` starts with Newton, as `"newton"` does
+/// (see [`newton_first`]). The other methods ignore it.
+pub fn solve_with(
+    contacts: &mut [Contact],
+    ops: &[BodyDelassus],
+    entries: &[Vec<Entry>],
+    settings: &ContactSettings,
+    newton_first: bool,
+) -> ContactReport {
     use Method::*;
     match settings.solver {
         ContactSolver::Nlgs => nlgs::solve(contacts, ops, entries, settings),
         ContactSolver::Newton => chain(contacts, ops, entries, settings, 0, &[Newton, Mprgp]),
         ContactSolver::Mprgp => chain(contacts, ops, entries, settings, 0, &[Mprgp, Newton]),
+        ContactSolver::Auto if newton_first => {
+            chain(contacts, ops, entries, settings, 0, &[Newton, Mprgp])
+        }
         ContactSolver::Auto => {
             let first = settings.max_iterations.max(2) / 2;
             chain(contacts, ops, entries, settings, first, &[Newton, Mprgp])
@@ -247,5 +278,29 @@ impl Chain<'_> {
             mprgp: report.mprgp,
             ..rep
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Auto leads with Newton after a step that needed Newton, and tries NLGS first again
+    /// on every NLGS_PROBE_EVERY-th step and after a step that NLGS solved alone.
+    #[test]
+    fn auto_leads_with_newton_after_a_hand_over() {
+        let handed_over = ContactReport {
+            newton: 7,
+            ..Default::default()
+        };
+        let nlgs_alone = ContactReport {
+            iterations: 300,
+            ..Default::default()
+        };
+        assert!(newton_first(&handed_over, 11));
+        assert!(newton_first(&handed_over, NLGS_PROBE_EVERY + 1));
+        assert!(!newton_first(&handed_over, 2 * NLGS_PROBE_EVERY));
+        assert!(!newton_first(&nlgs_alone, 11));
+        assert!(!newton_first(&ContactReport::default(), 1));
     }
 }

@@ -25,7 +25,7 @@ use crate::names::Named;
 use std::time::Instant;
 
 use crate::body::Body;
-use crate::contact::{Contact, ContactReport, Partner};
+use crate::contact::{solve, Contact, ContactReport, Partner};
 use crate::error::{Error, Result};
 use crate::math::Vec2;
 use crate::mpm::StepParams;
@@ -295,8 +295,15 @@ impl Scene {
                 let (ops, entries) = timed!(self, Stage::Delassus, {
                     stages::delassus_operator(contacts, &self.solvers, &v_free, dims)
                 });
+                let newton_first = solve::newton_first(&self.last.contact, self.step_count);
                 contact_report = timed!(self, Stage::ContactSolve, {
-                    stages::contact_solve(contacts, &ops, &entries, &self.settings.contact)
+                    stages::contact_solve(
+                        contacts,
+                        &ops,
+                        &entries,
+                        &self.settings.contact,
+                        newton_first,
+                    )
                 });
                 report.contact_iterations += contact_report.iterations;
                 v = stages::apply_impulses(v_free, &ops, &self.solvers, contacts);

@@ -178,14 +178,16 @@ pub fn delassus_operator(
 
 /// The contact impulses: Signorini (and Coulomb) laws solved on the Delassus operator by
 /// the method of `settings.solver` (NLGS, semismooth Newton, MPRGP, or NLGS with the
-/// other two after it; see [`solve`]), warm-started with the contacts' impulses.
+/// other two after it; see [`solve`]), warm-started with the contacts' impulses;
+/// `newton_first` as in [`solve::solve_with`].
 pub fn contact_solve(
     contacts: &mut [Contact],
     ops: &[BodyDelassus],
     entries: &[Vec<Entry>],
     settings: &ContactSettings,
+    newton_first: bool,
 ) -> ContactReport {
-    solve::solve(contacts, ops, entries, settings)
+    solve::solve_with(contacts, ops, entries, settings, newton_first)
 }
 
 /// The velocity with the contact impulses, v = v_free + M̂⁻¹ H r (m/s).

@@ -386,6 +386,31 @@ fn the_methods_and_nlgs_agree_on_random_spd_problems() {
     }
 }
 
+/// Newton alone (no fall-back) on `p` from its warm start with `opts`, reported as a
+/// contact solve, with its own outcome.
+fn newton_alone(
+    p: &Problem,
+    opts: &newton::Options,
+    tolerance: f64,
+) -> (Vec<Contact>, ContactReport, newton::NewtonOutcome) {
+    let mut c = p.contacts.clone();
+    let scale = c
+        .iter()
+        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+        .fold(0.0, f64::max);
+    let prob = problem::Problem::assemble(&c, &p.ops, &p.entries, scale).expect("a valid problem");
+    let mut r = prob.impulses(&c);
+    let out = prob.iterate(&mut r, tolerance, opts);
+    prob.store(&r, &mut c);
+    let rep = ContactReport {
+        converged: out.converged,
+        iterations: out.iterations,
+        residual: out.residual,
+        ..Default::default()
+    };
+    (c, rep, out)
+}
+
 #[test]
 fn regularisation_does_not_move_the_converged_velocities() {
     // ε only perturbs the Newton matrix, not the laws: solves with ε = 10⁻¹², the
@@ -396,28 +421,13 @@ fn regularisation_does_not_move_the_converged_velocities() {
     for case in 0..60 {
         let (dims, mu) = [(1, 0.0), (2, 0.3)][case % 2];
         let p = random_problem(&mut rng, dims, mu);
-        // Newton alone (no fall-back), reported as a contact solve.
         let run = |eps: f64| {
             let o = newton::Options {
                 regularisation: eps,
                 ..Default::default()
             };
-            solved(&p, |c, ops, e| {
-                let scale = c
-                    .iter()
-                    .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
-                    .fold(0.0, f64::max);
-                let prob = problem::Problem::assemble(c, ops, e, scale).expect("a valid problem");
-                let mut r = prob.impulses(c);
-                let out = prob.iterate(&mut r, settings.tolerance, &o);
-                prob.store(&r, c);
-                ContactReport {
-                    converged: out.converged,
-                    iterations: out.iterations,
-                    residual: out.residual,
-                    ..Default::default()
-                }
-            })
+            let (c, rep, _) = newton_alone(&p, &o, settings.tolerance);
+            (c, rep)
         };
         let (base, rb) = run(newton::REGULARISATION);
         assert!(rb.converged, "case {case}: {rb:?}");
@@ -428,6 +438,53 @@ fn regularisation_does_not_move_the_converged_velocities() {
             assert_same_solution(&p, &other, &base, settings.tolerance, &what);
         }
     }
+}
+
+#[test]
+fn newton_steps_by_cholesky_and_by_lu_agree() {
+    // Without sliding tangents the Newton system is solved as the symmetric W_AA + εD_A
+    // by Cholesky; with `cholesky: false` the same system scaled by D_A⁻¹ by LU. Both are
+    // exact solves of one linear system, so the two Newton runs must reach the same
+    // solution (assert_same_solution's bound from the tolerance). The counts show which
+    // factor solved each step: all by Cholesky when no tangent slides (frictionless, or
+    // μ = 0 where every tangent row is the identity), none with `cholesky: false`.
+    let tol = ContactSettings::default().tolerance;
+    let chol = newton::Options::default();
+    let lu = newton::Options {
+        cholesky: false,
+        ..Default::default()
+    };
+    let check = |p: &Problem, frictionless: bool, what: &str| {
+        let (a, ra, oa) = newton_alone(p, &chol, tol);
+        let (b, rb, ob) = newton_alone(p, &lu, tol);
+        assert_eq!(ob.cholesky_solves, 0, "{what}: {ob:?}");
+        if frictionless {
+            assert_eq!(oa.lu_solves, 0, "{what}: {oa:?}");
+        }
+        assert_eq!(ra.converged, rb.converged, "{what}: {oa:?} / {ob:?}");
+        if ra.converged {
+            assert_same_solution(p, &a, &b, tol, what);
+        }
+        ra.converged as usize
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(24);
+    let mut converged = 0;
+    for case in 0..90 {
+        let (dims, mu) = [(1, 0.0), (2, 0.0), (2, 0.3)][case % 3];
+        let p = random_problem(&mut rng, dims, mu);
+        converged += check(
+            &p,
+            mu == 0.0,
+            &format!("random case {case} (d = {dims}, μ = {mu})"),
+        );
+    }
+    // Five discs pressed at 0.2 m/s and 195× the explicit step: W of real bodies, nearly
+    // singular where boundary markers lie a cell apart.
+    let mut s = compaction(5, 8.0, 0.2, 0.0, ContactSolver::Newton);
+    each_step_problem(&mut s, 8, |step, p, _, _| {
+        converged += check(p, true, &format!("pressed discs, step {step}"));
+    });
+    assert!(converged >= 80, "only {converged} problems compared");
 }
 
 /// The compaction box of `count` discs (2–4 mm, `cells` across the mean diameter) with
@@ -525,7 +582,7 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
     for mu in [0.0, 0.3] {
         let mut s = compaction(6, 12.0, 0.02, mu, ContactSolver::Auto);
         let settings = s.settings.contact;
-        let (mut nlgs_failed, mut left_early) = (0, 0);
+        let (mut nlgs_failed, mut left_early, mut newton_led) = (0, 0, 0);
         each_step_problem(&mut s, 20, |step, p, g, rg| {
             for m in METHODS {
                 let (x, rx) = solved(p, by(m, &settings));
@@ -559,8 +616,29 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
                     );
                     left_early += 1;
                 }
+                // After such a step auto leads with Newton (`solve::newton_first`): no
+                // NLGS sweep before it, so where Newton converged (no MPRGP products and
+                // no final NLGS), every iteration is Newton's.
+                let (y, ry) = solved(p, |c, o, e| {
+                    let auto = ContactSettings {
+                        solver: ContactSolver::Auto,
+                        ..settings
+                    };
+                    solve::solve_with(c, o, e, &auto, true)
+                });
+                let what = format!("μ = {mu}, step {step}, auto led by Newton");
+                assert!(ry.converged, "{what}: {ry:?}");
+                assert!(
+                    p.residual(&y, &what) <= settings.tolerance * (1.0 + 1e-9),
+                    "{what}"
+                );
+                if ry.mprgp == 0 && ry.newton > 0 {
+                    assert_eq!(ry.iterations, ry.newton, "{what}: {ry:?}");
+                    newton_led += 1;
+                }
             }
         });
+        assert!(newton_led > 0, "μ = {mu}: Newton never led to convergence");
         assert!(
             nlgs_failed > 0,
             "μ = {mu}: no step beyond NLGS's cap: the case tests nothing"

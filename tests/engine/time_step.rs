@@ -259,37 +259,66 @@ fn very_slow_compaction_at_the_default_step_matches_a_short_one() {
 }
 
 /// Slow walls keep the grains apart: 30 discs (8 cells across the mean diameter)
-/// compacted to Φ = 0.95 at 0.02 m/s and at 0.2 m/s, each at the script's default step
-/// (0.2 cells of wall travel per step) and contact spacing (half a cell below 1 m/s). The
-/// material has no rate and inertia matters less the slower the wall, so σ at Φ = 0.90,
-/// 0.92 and 0.94 must agree within 5% (the bound; measured 2.3 / 1.5 / 3.3%).
-/// With one contact per cell the 0.02 m/s grains passed into each other and σ fell
-/// 23–34% below 0.2 m/s. Why not Φ = 0.93 or 0.95: the 30-disc stress has step-to-step
-/// noise of about 5% there.
+/// compacted to Φ = 0.95 by a 0.02 m/s wall at the script's default step (0.2 cells of
+/// wall travel per step, 1950× the explicit limit) with its contact spacing below 1 m/s
+/// (markers every half cell). The volume of material points inside another body's
+/// boundary (`overlap_volume`, which Φ counts twice) must stay under 1% of the particle
+/// volume at every fifth step from Φ = 0.85 on and at the end. Why 1%: with one contact
+/// per cell the grains pass into each other there (measured: up to 7.7% of the volume
+/// covered twice, markers 4.5 cells deep, σ(0.95) 31% low); with half-cell contacts at
+/// most 0.44%. The bound lies a factor 2 above the one and 7 below the other.
 #[test]
 fn slow_compaction_keeps_the_grains_apart() {
-    let dir = tempfile::tempdir().unwrap();
-    let fractions = [0.90, 0.92, 0.94];
-    let sigma = |speed: f64| -> Vec<f64> {
-        let sets = [
-            "count=30".to_string(),
-            "cells=8".into(),
-            format!("speed={speed}"),
-            "phi_max=0.95".into(),
-            "vtk_every=1.0".into(),
-        ];
-        let h = run(
-            "compaction.rhai",
-            &dir.path().join(format!("v{speed}")),
-            &sets,
-        );
-        let (phi, sig) = (col(&h, "packing_fraction"), col(&h, "stress"));
-        let s: Vec<f64> = fractions.iter().map(|&f| at(phi, sig, f)).collect();
-        eprintln!("{speed} m/s: σ at Φ = {fractions:?}: {s:?} Pa");
-        s
+    use mpmcd::analysis::measure::{overlap_volume, particle_volume};
+    use mpmcd::compaction_box::CompactionBox;
+    use mpmcd::generate::{mean_diameter, PackingSpec};
+    use mpmcd::material::{LinearElastic, Material};
+    use mpmcd::SolverSettings;
+
+    let (cells, speed) = (8.0, 0.02);
+    let spec = PackingSpec {
+        count: 30,
+        ..Default::default()
     };
-    let (slow, fast) = (sigma(0.02), sigma(0.2));
-    assert_within_5_percent(&fractions, &slow, &fast);
+    let packing = spec.generate().unwrap();
+    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
+    let mut settings = SolverSettings {
+        dt: 0.2 * cell / speed,
+        ..Default::default()
+    };
+    settings.contact.body_marker_spacing = 2; // in quarter cells: half a cell
+    let mat = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0).unwrap());
+    let b = CompactionBox::new(
+        &packing, spec.d_min, spec.d_max, cells, mat, settings, speed,
+    )
+    .unwrap();
+    let (top, bottom, mut s) = (b.top, b.bottom, b.scene);
+    let width = packing.box_max[0] - packing.box_min[0];
+    let phi = |s: &mpmcd::Scene| {
+        particle_volume(s) / (width * (s.walls[top].point.y - s.walls[bottom].point.y))
+    };
+    let mut worst: f64 = 0.0;
+    let mut checked = 0;
+    let mut k = 0;
+    while phi(&s) < 0.95 {
+        s.step().unwrap();
+        k += 1;
+        if phi(&s) >= 0.85 && (k % 5 == 0 || phi(&s) >= 0.95) {
+            worst = worst.max(overlap_volume(&s) / particle_volume(&s));
+            checked += 1;
+        }
+        assert!(k < 5000, "no Φ = 0.95 after {k} steps (Φ = {})", phi(&s));
+    }
+    eprintln!(
+        "{k} steps, {checked} checked, largest overlap {:.3}% of the particle volume",
+        100.0 * worst
+    );
+    assert!(checked >= 5, "only {checked} states checked");
+    assert!(
+        worst < 0.01,
+        "{:.2}% of the particle volume lies inside other bodies",
+        100.0 * worst
+    );
 }
 
 /// Reads a CSV of docs/reference (the independent FEM of studies/fem) into columns.

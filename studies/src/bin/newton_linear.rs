@@ -1,0 +1,170 @@
+//! The linear solve of the semismooth Newton contact method (`src/contact/newton.rs`):
+//! sparse Cholesky of the symmetric reduced system W_AA + εD_A against sparse LU of the
+//! same system scaled by D_A⁻¹, on the same contact problems.
+//!
+//!   cargo run --release -p mpmcd-studies --bin newton_linear -- [--count N] [--speed V]
+//!       [--steps N] [--skip N] [--friction MU]
+//!
+//! The compaction box of `count` discs (default 30; 2–4 mm, 12 cells across ⟨d⟩, E =
+//! 10 MPa, ν = 0.45) under a top wall at `speed` m/s (default 0.02) with the script's
+//! default step (0.2 cells of wall travel, 1950× the explicit limit at 0.02 m/s) and its
+//! contacts every half cell below 1 m/s. It steps `skip` steps (default 40), then on each of
+//! the next `steps` steps (default 20) takes the step's contact problem
+//! (`Scene::contact_problem`) and runs Newton alone on it from the step's warm start, with
+//! Cholesky and with LU, alternately, timing each (median of 3 runs). One thread. Prints
+//! per step the contacts, Newton's iterations and outcome and the times, and the ratio of
+//! the summed times.
+
+use std::time::Instant;
+
+use mpmcd::compaction_box::CompactionBox;
+use mpmcd::contact::{newton, problem::Problem, solve, ContactSettings, ContactSolver};
+use mpmcd::generate::{mean_diameter, PackingSpec};
+use mpmcd::material::{LinearElastic, Material};
+use mpmcd::settings::SolverSettings;
+
+fn arg(args: &[String], name: &str, default: f64) -> f64 {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name}: not a number: {v}"))
+        })
+        .unwrap_or(default)
+}
+
+fn main() -> mpmcd::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let count = arg(&args, "--count", 30.0) as usize;
+    let speed = arg(&args, "--speed", 0.02);
+    let steps = arg(&args, "--steps", 20.0) as usize;
+    let skip = arg(&args, "--skip", 40.0) as usize;
+    let friction = arg(&args, "--friction", 0.0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    pool.install(|| run(count, speed, steps, skip, friction))
+}
+
+fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mpmcd::Result<()> {
+    let spec = PackingSpec {
+        count,
+        ..Default::default()
+    };
+    let packing = spec.generate()?;
+    let cells = 12.0;
+    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
+    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
+    let mut settings = SolverSettings {
+        dt: 0.2 * cell / speed,
+        flip: 1.0,
+        ..Default::default()
+    };
+    if speed < 1.0 {
+        settings.contact.body_marker_spacing = 2;
+    }
+    let mut scene = CompactionBox::new(
+        &packing, spec.d_min, spec.d_max, cells, material, settings, speed,
+    )?
+    .scene;
+    scene.friction = friction;
+    for w in scene.walls.iter_mut() {
+        w.friction = friction;
+    }
+    for _ in 0..skip {
+        scene.step()?;
+    }
+    println!("| step | contacts | Newton iterations (Cholesky / LU) | converged | Cholesky (ms) | LU (ms) | auto: sweeps + Newton (ms) | newton chain (ms) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let tolerance = scene.settings.contact.tolerance;
+    let (mut t_chol, mut t_lu, mut t_auto, mut t_newton) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..steps {
+        let p = scene.contact_problem()?;
+        let scale = mpmcd_velocity_scale(&p.contacts);
+        if let Some(prob) = Problem::assemble(&p.contacts, &p.ops, &p.entries, scale) {
+            let warm = prob.impulses(&p.contacts);
+            let solve = |cholesky: bool| {
+                let opts = newton::Options {
+                    cholesky,
+                    ..Default::default()
+                };
+                let mut r = warm.clone();
+                let t = Instant::now();
+                let out = prob.iterate(&mut r, tolerance, &opts);
+                (t.elapsed().as_secs_f64(), out)
+            };
+            let (mut tc, mut tl) = (Vec::new(), Vec::new());
+            let (mut oc, mut ol) = (None, None);
+            for _ in 0..3 {
+                let (t, o) = solve(true);
+                tc.push(t);
+                oc = Some(o);
+                let (t, o) = solve(false);
+                tl.push(t);
+                ol = Some(o);
+            }
+            let (oc, ol) = (oc.unwrap(), ol.unwrap());
+            let chain = |solver: ContactSolver| {
+                let settings = ContactSettings {
+                    solver,
+                    ..scene.settings.contact
+                };
+                let mut c = p.contacts.clone();
+                let t = Instant::now();
+                let rep = solve::solve(&mut c, &p.ops, &p.entries, &settings);
+                (t.elapsed().as_secs_f64(), rep)
+            };
+            let (ta, ra) = chain(ContactSolver::Auto);
+            let (tn, _) = chain(ContactSolver::Newton);
+            t_auto += ta;
+            t_newton += tn;
+            let (mc, ml) = (median(&mut tc), median(&mut tl));
+            t_chol += mc;
+            t_lu += ml;
+            println!(
+                "| {} | {} | {} / {} | {} / {} | {:.2} | {:.2} | {} + {} ({:.2}) | {:.2} |",
+                skip + k,
+                p.contacts.len(),
+                oc.iterations,
+                ol.iterations,
+                oc.converged,
+                ol.converged,
+                mc * 1e3,
+                ml * 1e3,
+                ra.iterations - ra.newton - ra.mprgp,
+                ra.newton,
+                ta * 1e3,
+                tn * 1e3
+            );
+        }
+        scene.step()?;
+    }
+    println!(
+        "\nsum: Cholesky {:.3} s, LU {:.3} s, ratio {:.3}",
+        t_chol,
+        t_lu,
+        t_chol / t_lu
+    );
+    println!(
+        "chains: auto {:.3} s, newton {:.3} s, ratio newton/auto {:.3}",
+        t_auto,
+        t_newton,
+        t_newton / t_auto
+    );
+    Ok(())
+}
+
+/// The velocity scale of NLGS's stopping rule: the largest |u_free| or |bias| (m/s).
+fn mpmcd_velocity_scale(contacts: &[mpmcd::contact::Contact]) -> f64 {
+    contacts
+        .iter()
+        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
+        .fold(0.0, f64::max)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
