@@ -568,3 +568,289 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
         assert!(left_early > 0, "μ = {mu}: no step where Newton took over");
     }
 }
+
+/// A grid problem of `nx` × `ny` bodies a metre apart (body i + nx·j at (i, j) m): two
+/// contacts with the right and two with the upper neighbour (their points halfway), two
+/// with the floor wall on the bottom row, and one between the first and the last body of
+/// every row (bodies in parts far apart). Random SPD blocks W_b = G Gᵀ/n + 0.1 I (G
+/// uniform in [−1, 1]), u_free in [−1, 0.5] m/s normal and [−1, 1] tangential, bias in
+/// [−0.3, 0.3] m/s, warm start inside the cone.
+fn grid_problem(rng: &mut ChaCha8Rng, nx: usize, ny: usize, dims: usize, mu: f64) -> Problem {
+    let nb = nx * ny;
+    let mut blocks: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nb];
+    let (mut entries, mut contacts) = (Vec::new(), Vec::new());
+    let mut pairs: Vec<(Option<usize>, usize, Vec2)> = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let b = i + nx * j;
+            let at = Vec2::new(i as f64, j as f64);
+            for _ in 0..2 {
+                if i + 1 < nx {
+                    pairs.push((Some(b + 1), b, at + Vec2::new(0.5, 0.0)));
+                }
+                if j + 1 < ny {
+                    pairs.push((Some(b + nx), b, at + Vec2::new(0.0, 0.5)));
+                }
+                if j == 0 {
+                    pairs.push((None, b, at - Vec2::new(0.0, 0.5)));
+                }
+            }
+        }
+        if nx > 2 {
+            pairs.push((Some(nx * j + nx - 1), nx * j, Vec2::new(0.0, j as f64)));
+        }
+    }
+    for (ci, &(a, b, point)) in pairs.iter().enumerate() {
+        let mut e = vec![Entry {
+            body: b,
+            block: blocks[b].len(),
+            sign: 1.0,
+        }];
+        blocks[b].push((ci, 1.0));
+        let partner = match a {
+            Some(a) => {
+                e.push(Entry {
+                    body: a,
+                    block: blocks[a].len(),
+                    sign: -1.0,
+                });
+                blocks[a].push((ci, -1.0));
+                Partner::Body { body: a }
+            }
+            None => Partner::Wall { wall: 0 },
+        };
+        entries.push(e);
+        let mut u_free = [rng.random_range(-1.0..0.5), 0.0];
+        if dims == 2 {
+            u_free[1] = rng.random_range(-1.0..1.0);
+        }
+        let rn: f64 = rng.random_range(0.0..0.5);
+        let rt = if dims == 2 {
+            mu * rn * rng.random_range(-1.0..1.0)
+        } else {
+            0.0
+        };
+        contacts.push(Contact {
+            a: partner,
+            b,
+            marker: ci,
+            point,
+            weights_b: blank_weights(),
+            weights_a: blank_weights(),
+            normal: Vec2::new(0.0, 1.0),
+            gap: 0.0,
+            friction: mu,
+            bias: rng.random_range(-0.3..0.3),
+            wall_velocity: Vec2::zeros(),
+            impulse: [rn, rt],
+            u_free,
+        });
+    }
+    let ops = blocks
+        .into_iter()
+        .map(|blocks| {
+            let n = blocks.len() * dims;
+            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut w = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let s: f64 = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum();
+                    w[j * n + i] = s / n as f64 + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            BodyDelassus { blocks, dims, w }
+        })
+        .collect();
+    Problem {
+        contacts,
+        ops,
+        entries,
+        dims,
+        masses: None,
+    }
+}
+
+/// Runs `f` on a rayon pool of `threads` threads.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool")
+        .install(f)
+}
+
+/// The bits of a solve: every impulse, and the report's sweeps and residual.
+fn bits(c: &[Contact], rep: &ContactReport) -> (Vec<[u64; 2]>, usize, u64, bool) {
+    let r = c
+        .iter()
+        .map(|c| [c.impulse[0].to_bits(), c.impulse[1].to_bits()])
+        .collect();
+    (r, rep.iterations, rep.residual.to_bits(), rep.converged)
+}
+
+#[test]
+fn nlgs_in_parts_is_the_same_on_one_and_two_threads() {
+    // 10 × 60 bodies: 600 carry contacts, so `solve` sweeps in parts (4 of them), and
+    // every phase of the sweep holds enough contacts to run on two threads. Whatever the
+    // parts, the sweep is one fixed Gauss–Seidel order: 1 and 2 threads must give the
+    // same bits (impulses, sweeps, residual).
+    assert!(nlgs::parts_for(600) >= 2);
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for (dims, mu) in [(1, 0.0), (2, 0.3)] {
+        let p = grid_problem(&mut rng, 10, 60, dims, mu);
+        let settings = ContactSettings {
+            tolerance: 1e-8,
+            max_iterations: 20_000,
+            ..Default::default()
+        };
+        for parts in [None, Some(3), Some(8)] {
+            let run = |threads: usize| {
+                on_threads(threads, || {
+                    solved(&p, |c, o, e| match parts {
+                        None => nlgs::solve(c, o, e, &settings),
+                        Some(k) => nlgs::solve_in_parts(c, o, e, &settings, k),
+                    })
+                })
+            };
+            let ((c1, r1), (c2, r2)) = (run(1), run(2));
+            let what = format!("d = {dims}, μ = {mu}, parts {parts:?}");
+            assert!(r1.converged, "{what}: {r1:?}");
+            assert!(
+                bits(&c1, &r1) == bits(&c2, &r2),
+                "{what}: 1 and 2 threads differ"
+            );
+        }
+    }
+}
+
+#[test]
+fn nlgs_in_parts_converges_to_the_velocities_of_the_serial_order() {
+    // The parts only reorder the sweep: each order converges to the laws within the
+    // tolerance, and any two such solutions have the same velocities within the bound of
+    // `assert_same_solution` (derived from the tolerance and the problem).
+    let mut rng = ChaCha8Rng::seed_from_u64(32);
+    for (dims, mu) in [(1, 0.0), (2, 0.0), (2, 0.3)] {
+        let p = grid_problem(&mut rng, 20, 15, dims, mu);
+        for tol in [1e-4, 1e-10] {
+            let settings = ContactSettings {
+                tolerance: tol,
+                max_iterations: 100_000,
+                ..Default::default()
+            };
+            let what = format!("d = {dims}, μ = {mu}, tol = {tol:e}");
+            let (serial, rs) = solved(&p, |c, o, e| nlgs::solve_in_parts(c, o, e, &settings, 1));
+            assert!(rs.converged, "{what}, serial: {rs:?}");
+            for k in [2, 5, 8] {
+                let (x, rx) = solved(&p, |c, o, e| nlgs::solve_in_parts(c, o, e, &settings, k));
+                let what = format!("{what}, {k} parts");
+                assert!(rx.converged, "{what}: {rx:?}");
+                assert_same_solution(&p, &x, &serial, tol, &what);
+            }
+        }
+    }
+}
+
+/// Nonlinear Gauss–Seidel as it was before the parts: `sweeps` sweeps over the contacts
+/// in their order, each solved exactly with the others frozen (`law::solve_local`), the
+/// same arithmetic on z_b = W_b R_b.
+fn serial_nlgs(p: &Problem, contacts: &mut [Contact], sweeps: usize, omega: f64) {
+    let d = p.dims;
+    let column = |b: usize, k: usize| {
+        let n = p.ops[b].ncols();
+        &p.ops[b].w[k * n..(k + 1) * n]
+    };
+    let add = |z: &mut [f64], b: usize, block: usize, r: [f64; 2]| {
+        for (a, &ra) in r.iter().enumerate().take(d) {
+            if ra != 0.0 {
+                for (zi, wi) in z.iter_mut().zip(column(b, block * d + a)) {
+                    *zi += wi * ra;
+                }
+            }
+        }
+    };
+    let mut z: Vec<Vec<f64>> = p.ops.iter().map(|o| vec![0.0; o.ncols()]).collect();
+    for (c, e) in contacts.iter().zip(&p.entries) {
+        for en in e {
+            add(&mut z[en.body], en.body, en.block, c.impulse);
+        }
+    }
+    let mut wcc = vec![[[0.0; 2]; 2]; contacts.len()];
+    for (w, e) in wcc.iter_mut().zip(&p.entries) {
+        for en in e {
+            let n = p.ops[en.body].ncols();
+            for (a, wa) in w.iter_mut().enumerate().take(d) {
+                for (b, wab) in wa.iter_mut().enumerate().take(d) {
+                    *wab += p.ops[en.body].w[(en.block * d + b) * n + en.block * d + a];
+                }
+            }
+        }
+        if d == 1 {
+            w[1][1] = 1.0;
+        }
+    }
+    for _ in 0..sweeps {
+        for (ci, c) in contacts.iter_mut().enumerate() {
+            let mut u = c.u_free;
+            for en in &p.entries[ci] {
+                for (a, ua) in u.iter_mut().enumerate().take(d) {
+                    *ua += z[en.body][en.block * d + a];
+                }
+            }
+            let (w, r) = (wcc[ci], c.impulse);
+            let q = [
+                u[0] - w[0][0] * r[0] - w[0][1] * r[1],
+                u[1] - w[1][0] * r[0] - w[1][1] * r[1],
+            ];
+            let rl = mpmcd::contact::law::solve_local(q, c.bias, w, c.friction, d == 2);
+            let rn = [
+                omega * rl[0] + (1.0 - omega) * r[0],
+                omega * rl[1] + (1.0 - omega) * r[1],
+            ];
+            let rn = [rn[0].max(0.0), rn[1]];
+            let delta = [rn[0] - r[0], rn[1] - r[1]];
+            if delta[0] != 0.0 || delta[1] != 0.0 {
+                for en in &p.entries[ci] {
+                    add(&mut z[en.body], en.body, en.block, delta);
+                }
+                c.impulse = rn;
+            }
+        }
+    }
+}
+
+#[test]
+fn nlgs_keeps_the_serial_order_below_the_part_threshold() {
+    // Below 2 × PART_BODIES bodies with contacts, `solve` sweeps the contacts in their
+    // own order: after any number of sweeps its impulses are those of the plain serial
+    // Gauss–Seidel, bit for bit, on 1 and 2 threads. (The tolerance 0 runs every sweep of
+    // the cap.) With parts the order differs, and so do the bits.
+    assert_eq!(nlgs::parts_for(2 * nlgs::PART_BODIES - 1), 1);
+    assert_eq!(nlgs::parts_for(2 * nlgs::PART_BODIES), 2);
+    assert_eq!(nlgs::parts_for(100 * nlgs::PART_BODIES), nlgs::MAX_PARTS);
+    let mut rng = ChaCha8Rng::seed_from_u64(33);
+    for (dims, mu, omega) in [(1, 0.0, 1.0), (2, 0.3, 1.0), (2, 0.3, 1.3)] {
+        let p = grid_problem(&mut rng, 12, 10, dims, mu);
+        let settings = ContactSettings {
+            tolerance: 0.0,
+            max_iterations: 40,
+            relaxation: omega,
+            ..Default::default()
+        };
+        let mut reference = p.contacts.clone();
+        serial_nlgs(&p, &mut reference, settings.max_iterations, omega);
+        let reference: Vec<[u64; 2]> = bits(&reference, &ContactReport::default()).0;
+        let what = format!("d = {dims}, μ = {mu}, ω = {omega}");
+        for threads in [1, 2] {
+            let (c, rep) = on_threads(threads, || {
+                solved(&p, |c, o, e| nlgs::solve(c, o, e, &settings))
+            });
+            assert_eq!(rep.iterations, settings.max_iterations, "{what}");
+            assert!(bits(&c, &rep).0 == reference, "{what}, {threads} threads");
+        }
+        let (c, _) = solved(&p, |c, o, e| nlgs::solve_in_parts(c, o, e, &settings, 4));
+        assert!(
+            bits(&c, &ContactReport::default()).0 != reference,
+            "{what}: 4 parts"
+        );
+    }
+}
