@@ -23,8 +23,6 @@
 
 use std::ops::Range;
 
-use rayon::prelude::*;
-
 use super::delassus::{BodyDelassus, Entry};
 use super::law::solve_local;
 use super::{Contact, ContactReport, ContactSettings};
@@ -51,8 +49,7 @@ pub const PART_BODIES: usize = 128;
 /// Most parts of the sweep order ([`parts_for`]).
 pub const MAX_PARTS: usize = 8;
 
-/// Contacts below which a phase of the sweep, or the residual, runs on the calling
-/// thread alone (a fork-join costs about as much as updating this many contacts).
+/// Contacts below which a phase of the sweep runs on the calling thread alone (a fork-join costs about as much as updating this many contacts).
 pub const PARALLEL_CONTACTS: usize = 256;
 
 /// Parts of the sweep order for `bodies` bodies that carry contacts: 1 (every contact in
@@ -169,8 +166,7 @@ fn solve_with(
             }
         }
         report.iterations = it;
-        report.residual =
-            order.residual(&r, &zp, d, many_threads && nc >= PARALLEL_CONTACTS) / scale;
+        report.residual = order.residual(&r, &zp, d) / scale;
         if report.residual <= settings.tolerance {
             report.converged = true;
             break;
@@ -433,12 +429,12 @@ impl Order {
     }
 
     /// [`velocity_residual`] of the impulses `r` (in slot order) with the velocities `z`
-    /// (in body order), over the groups on parallel threads with `parallel` (a maximum,
-    /// the same in any order).
-    fn residual(&self, r: &[[f64; 2]], z: &[Vec<f64>], d: usize, parallel: bool) -> f64 {
-        let one = |g: &Group| {
+    /// (in body order), on the calling thread: it costs a few percent of a sweep, less
+    /// than the fork-join that would share it (docs/decisions.md).
+    fn residual(&self, r: &[[f64; 2]], z: &[Vec<f64>], d: usize) -> f64 {
+        let mut worst: f64 = 0.0;
+        for g in &self.groups {
             let z = &z[g.bodies.clone()];
-            let mut worst: f64 = 0.0;
             for (s, ri) in self.slots[g.slots.clone()].iter().zip(&r[g.slots.clone()]) {
                 let mut u = s.u_free;
                 for en in &self.ents[s.ents.clone()] {
@@ -448,13 +444,8 @@ impl Order {
                 }
                 worst = worst.max(contact_residual(u, *ri, s.bias, s.friction, &s.w, d));
             }
-            worst
-        };
-        if parallel && self.groups.len() > 1 {
-            self.groups.par_iter().map(one).reduce(|| 0.0, f64::max)
-        } else {
-            self.groups.iter().map(one).fold(0.0, f64::max)
         }
+        worst
     }
 }
 
