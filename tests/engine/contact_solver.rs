@@ -233,6 +233,30 @@ fn blank_weights() -> NodeWeights {
     }
 }
 
+/// One SPD body block W_b = G Gᵀ/n + 0.1 I (G uniform in [−1, 1], n = its columns) for
+/// each body's contact list `blocks`.
+fn spd_blocks(
+    rng: &mut ChaCha8Rng,
+    blocks: Vec<Vec<(usize, f64)>>,
+    dims: usize,
+) -> Vec<BodyDelassus> {
+    blocks
+        .into_iter()
+        .map(|blocks| {
+            let n = blocks.len() * dims;
+            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut w = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let s: f64 = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum();
+                    w[j * n + i] = s / n as f64 + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            BodyDelassus { blocks, dims, w }
+        })
+        .collect()
+}
+
 /// A random problem: 1 to 3 bodies with SPD blocks W_b = G Gᵀ/n + 0.1 I (G uniform in
 /// [−1, 1]), 1 to 12 contacts on one body and a wall or two bodies, u_free in [−1, 1]
 /// m/s, bias in [−0.3, 0.3] m/s, and half the time a warm start inside the cone.
@@ -295,26 +319,7 @@ fn random_problem(rng: &mut ChaCha8Rng, dims: usize, mu: f64) -> Problem {
             u_free,
         });
     }
-    let ops = blocks
-        .into_iter()
-        .map(|blocks| {
-            let n = blocks.len() * dims;
-            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let mut w = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    let s: f64 = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum();
-                    w[j * n + i] = s / n as f64 + if i == j { 0.1 } else { 0.0 };
-                }
-            }
-            BodyDelassus {
-                blocks,
-                dims,
-                w,
-                ..Default::default()
-            }
-        })
-        .collect();
+    let ops = spd_blocks(rng, blocks, dims);
     Problem {
         contacts,
         ops,
@@ -724,21 +729,7 @@ fn grid_problem(rng: &mut ChaCha8Rng, nx: usize, ny: usize, dims: usize, mu: f64
             u_free,
         });
     }
-    let ops = blocks
-        .into_iter()
-        .map(|blocks| {
-            let n = blocks.len() * dims;
-            let g: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let mut w = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    let s: f64 = (0..n).map(|k| g[i * n + k] * g[j * n + k]).sum();
-                    w[j * n + i] = s / n as f64 + if i == j { 0.1 } else { 0.0 };
-                }
-            }
-            BodyDelassus { blocks, dims, w }
-        })
-        .collect();
+    let ops = spd_blocks(rng, blocks, dims);
     Problem {
         contacts,
         ops,
