@@ -72,7 +72,13 @@ impl Output {
     /// dropped; the history starts empty (see [`Output::set_history`]) and the rows on
     /// disk are returned, to be cut at the checkpoint. Flushing is held.
     pub fn reopen(dir: &Path, step: u64) -> Result<(Output, Option<History>)> {
+        // Temporary files of writes that the interrupted run did not finish: in the
+        // directory, its checkpoint folder and the frame folders of its series.
         crate::io::atomic::remove_temp_files(dir)?;
+        crate::io::atomic::remove_temp_files(dir.join(crate::checkpoint::CHECKPOINT_DIR))?;
+        for name in ["particles", "walls", "outlines", "contacts", "force_chains"] {
+            crate::io::atomic::remove_temp_files(dir.join(name))?;
+        }
         let series = |name: &str| -> Result<Option<VtkSeries>> {
             if !dir.join(format!("{name}.pvd")).is_file() {
                 return Ok(None);
@@ -472,4 +478,37 @@ pub fn contact_frame(scene: &Scene) -> ContactFrame {
         f.bodies.push([a, c.b as i64]);
     }
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run killed while writing its checkpoint or a frame leaves temporary files
+    /// behind; reopening its directory for `--resume` removes them, in the directory, in
+    /// `checkpoint/` and in the frame folders, and keeps every other file.
+    #[test]
+    fn reopen_removes_the_temporary_files_of_a_killed_run() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let ckpt = dir.join(crate::checkpoint::CHECKPOINT_DIR);
+        let frames = dir.join("particles");
+        std::fs::create_dir_all(&ckpt).unwrap();
+        std::fs::create_dir_all(&frames).unwrap();
+        let stale = [
+            dir.join(".history.csv.mpmcd-tmp.7.1"),
+            ckpt.join(".latest.ckpt.mpmcd-tmp.7.2"),
+            frames.join(".step_000010.vtu.mpmcd-tmp.7.3"),
+        ];
+        for p in &stale {
+            std::fs::write(p, b"partial").unwrap();
+        }
+        let kept = ckpt.join(crate::checkpoint::LATEST_FILE);
+        std::fs::write(&kept, b"checkpoint").unwrap();
+        Output::reopen(dir, 0).unwrap();
+        for p in &stale {
+            assert!(!p.exists(), "{} left behind", p.display());
+        }
+        assert_eq!(std::fs::read(&kept).unwrap(), b"checkpoint");
+    }
 }
