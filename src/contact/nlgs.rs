@@ -119,10 +119,7 @@ fn solve_with(
     let d = ops.iter().map(|o| o.dims).max().unwrap_or(1);
     let omega = settings.relaxation;
     // Velocity scale: no contact law can be violated by more than this at r = 0.
-    let scale = contacts
-        .iter()
-        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
-        .fold(0.0, f64::max);
+    let scale = super::problem::velocity_scale(contacts);
     if scale == 0.0 {
         return ContactReport {
             contacts: nc,
@@ -436,12 +433,7 @@ impl Order {
         for g in &self.groups {
             let z = &z[g.bodies.clone()];
             for (s, ri) in self.slots[g.slots.clone()].iter().zip(&r[g.slots.clone()]) {
-                let mut u = s.u_free;
-                for en in &self.ents[s.ents.clone()] {
-                    for (a, ua) in u.iter_mut().enumerate().take(d) {
-                        *ua += z[en.local][en.block * d + a];
-                    }
-                }
+                let u = slot_velocity(s, &self.ents[s.ents.clone()], z, d);
                 worst = worst.max(contact_residual(u, *ri, s.bias, s.friction, &s.w, d));
             }
         }
@@ -544,12 +536,7 @@ fn sweep(
 ) {
     for (s, impulse) in slots.iter().zip(impulses) {
         let ents = &ents[s.ents.clone()];
-        let mut u = s.u_free;
-        for en in ents {
-            for (a, ua) in u.iter_mut().enumerate().take(d) {
-                *ua += z[en.local][en.block * d + a];
-            }
-        }
+        let u = slot_velocity(s, ents, z, d);
         let w = s.w;
         let r = *impulse;
         let q = [
@@ -570,6 +557,19 @@ fn sweep(
             *impulse = rn;
         }
     }
+}
+
+/// Current local velocity of a slot's contact (m/s): u_free plus each of its bodies'
+/// W_b R_b at its block, `z` indexed by [`Ent::local`].
+#[inline(always)]
+fn slot_velocity(s: &Slot, ents: &[Ent], z: &[Vec<f64>], d: usize) -> [f64; 2] {
+    let mut u = s.u_free;
+    for en in ents {
+        for (a, ua) in u.iter_mut().enumerate().take(d) {
+            *ua += z[en.local][en.block * d + a];
+        }
+    }
+    u
 }
 
 #[inline(always)]

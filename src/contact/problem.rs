@@ -15,7 +15,7 @@ pub(super) fn active(contacts: &[Contact]) -> usize {
 }
 
 /// NLGS's velocity scale: the largest |u_free| or |bias| of the contacts (m/s).
-pub(super) fn velocity_scale(contacts: &[Contact]) -> f64 {
+pub fn velocity_scale(contacts: &[Contact]) -> f64 {
     contacts
         .iter()
         .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))

@@ -399,10 +399,7 @@ fn newton_alone(
     tolerance: f64,
 ) -> (Vec<Contact>, ContactReport, newton::NewtonOutcome) {
     let mut c = p.contacts.clone();
-    let scale = c
-        .iter()
-        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
-        .fold(0.0, f64::max);
+    let scale = problem::velocity_scale(&c);
     let prob = problem::Problem::assemble(&c, &p.ops, &p.entries, scale).expect("a valid problem");
     let mut r = prob.impulses(&c);
     let out = prob.iterate(&mut r, tolerance, opts);

@@ -18,7 +18,8 @@
 use std::time::Instant;
 
 use mpmcd::compaction_box::CompactionBox;
-use mpmcd::contact::{newton, problem::Problem, solve, ContactSettings, ContactSolver};
+use mpmcd::contact::problem::{self, Problem};
+use mpmcd::contact::{newton, solve, ContactSettings, ContactSolver};
 use mpmcd::generate::{mean_diameter, PackingSpec};
 use mpmcd::material::{LinearElastic, Material};
 use mpmcd::settings::SolverSettings;
@@ -82,7 +83,7 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
     let (mut t_chol, mut t_lu, mut t_auto, mut t_newton) = (0.0, 0.0, 0.0, 0.0);
     for k in 0..steps {
         let p = scene.contact_problem()?;
-        let scale = mpmcd_velocity_scale(&p.contacts);
+        let scale = problem::velocity_scale(&p.contacts);
         if let Some(prob) = Problem::assemble(&p.contacts, &p.ops, &p.entries, scale) {
             let warm = prob.impulses(&p.contacts);
             let solve = |cholesky: bool| {
@@ -154,14 +155,6 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
         t_newton / t_auto
     );
     Ok(())
-}
-
-/// The velocity scale of NLGS's stopping rule: the largest |u_free| or |bias| (m/s).
-fn mpmcd_velocity_scale(contacts: &[mpmcd::contact::Contact]) -> f64 {
-    contacts
-        .iter()
-        .map(|c| c.u_free[0].abs().max(c.u_free[1].abs()).max(c.bias.abs()))
-        .fold(0.0, f64::max)
 }
 
 fn median(v: &mut [f64]) -> f64 {
