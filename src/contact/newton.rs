@@ -25,7 +25,12 @@
 //! D_A is the symmetric positive definite W_AA + εD_A: it is solved by sparse Cholesky
 //! (faer, lower triangle). With such sliding tangents it is not symmetric and is solved
 //! by sparse LU (faer); so is the symmetric system when its Cholesky factor fails. The
-//! symbolic analysis of either is kept while the set of Delassus rows does not change.
+//! symbolic Cholesky analysis is done on a set U of rows that covers the Delassus rows and
+//! kept while it covers them: the rows of U outside A enter the factor as identity rows
+//! with a zero right-hand side, so the Delassus rows' solution is the reduced system's, and
+//! the analysis is redone only when a Delassus row outside U appears (U then grows by it)
+//! or U has grown well beyond A (U is then A). The symbolic LU is kept while A does not
+//! change.
 //!
 //! Regularisation: boundary markers a cell apart make W nearly singular (see [`super::nlgs`]), so
 //! the active rows get ε = [`REGULARISATION`] added on the diagonal of the *Jacobian*
@@ -78,6 +83,9 @@ pub struct Options {
     /// Solve a symmetric reduced system by Cholesky (the default); `false`: by LU, as a
     /// system with sliding tangents (for comparisons).
     pub cholesky: bool,
+    /// Keep a symbolic analysis while its rows cover the Delassus rows (the default);
+    /// `false`: analyse the reduced system anew whenever its rows change (for comparisons).
+    pub keep_analysis: bool,
 }
 
 impl Default for Options {
@@ -86,6 +94,7 @@ impl Default for Options {
             max_iterations: MAX_ITERATIONS,
             regularisation: REGULARISATION,
             cholesky: true,
+            keep_analysis: true,
         }
     }
 }
@@ -122,28 +131,55 @@ pub struct NewtonOutcome {
     /// Newton steps solved by Cholesky and by LU.
     pub cholesky_solves: usize,
     pub lu_solves: usize,
+    /// Symbolic analyses of the linear systems (Cholesky and LU).
+    pub analyses: usize,
 }
 
+/// A symbolic analysis of the Newton system on the rows `rows` (sorted) of contact space,
+/// a superset of the Delassus rows it is used for: `pos[k]` is row k's place in `rows`
+/// (`usize::MAX` outside), `pattern` the pattern of W on them (the lower triangle for
+/// Cholesky, the whole for LU) and `symbolic` its analysis.
+struct Analysis<S> {
+    rows: Vec<usize>,
+    pos: Vec<usize>,
+    pattern: SymbolicSparseColMat<usize>,
+    symbolic: S,
+}
+
+impl<S> Analysis<S> {
+    /// Whether the analysis can serve the Delassus rows `act`: it covers them, and its
+    /// extra rows (identity rows in the factor, whose fill is wasted) are at most
+    /// [`EXTRA_ROWS`] of them.
+    fn serves(&self, act: &[usize]) -> bool {
+        act.iter().all(|&k| self.pos[k] != usize::MAX)
+            && (self.rows.len() - act.len()) as f64 <= EXTRA_ROWS * act.len() as f64
+    }
+}
+
+/// Largest share of rows beyond the Delassus rows that a kept symbolic analysis may carry
+/// (-). Past it the analysis is redone on the Delassus rows alone.
+const EXTRA_ROWS: f64 = 0.25;
+
 /// The reduced Newton system of the last iteration: its Delassus rows, their places, and
-/// per factorisation its pattern and symbolic analysis (each kept while the set of
-/// Delassus rows does not change).
+/// per factorisation its symbolic analysis (see [`Analysis`]).
 #[derive(Default)]
 struct Workspace {
     act: Vec<usize>,
     pos: Vec<usize>,
-    /// The whole pattern of W on the Delassus rows and its symbolic LU.
-    lu: Option<(SymbolicSparseColMat<usize>, SymbolicLu<usize>)>,
-    /// The lower triangle of W on the Delassus rows and its symbolic Cholesky.
-    llt: Option<(SymbolicSparseColMat<usize>, SymbolicLlt<usize>)>,
+    /// The whole pattern of W and its symbolic LU.
+    lu: Option<Analysis<SymbolicLu<usize>>>,
+    /// The lower triangle of W and its symbolic Cholesky.
+    llt: Option<Analysis<SymbolicLlt<usize>>>,
     values: Vec<f64>,
     /// Steps solved by Cholesky and by LU so far.
     cholesky_solves: usize,
     lu_solves: usize,
+    /// Symbolic analyses done so far (Cholesky and LU).
+    analyses: usize,
 }
 
 impl Workspace {
-    /// Takes `act` as the Delassus rows of a system of `m` rows: their places, and no
-    /// symbolic analysis yet.
+    /// Takes `act` as the Delassus rows of a system of `m` rows, and their places.
     fn place(&mut self, act: Vec<usize>, m: usize) {
         self.pos.clear();
         self.pos.resize(m, usize::MAX);
@@ -151,8 +187,22 @@ impl Workspace {
             self.pos[k] = p;
         }
         self.act = act;
-        self.lu = None;
-        self.llt = None;
+    }
+
+    /// The rows of a new analysis for the Delassus rows: with `keep` the union of those of
+    /// the `last` analysis and the Delassus rows, unless that union carries more than
+    /// [`EXTRA_ROWS`] extra rows; else the Delassus rows.
+    fn cover<S>(&self, last: Option<&Analysis<S>>, keep: bool) -> Vec<usize> {
+        let Some(last) = last.filter(|_| keep) else {
+            return self.act.clone();
+        };
+        let mut rows: Vec<usize> = (0..self.pos.len())
+            .filter(|&k| self.pos[k] != usize::MAX || last.pos[k] != usize::MAX)
+            .collect();
+        if (rows.len() - self.act.len()) as f64 > EXTRA_ROWS * self.act.len() as f64 {
+            rows.clone_from(&self.act);
+        }
+        rows
     }
 }
 
@@ -250,6 +300,9 @@ impl Problem {
         }
         if ws.act != act {
             ws.place(act, rows.len());
+            if !opts.keep_analysis {
+                ws.llt = None;
+            }
         }
         // rhs_i = −F_i − (W a)_i / W_ii on A, with a the known parts.
         let rhs = self.reduced_rhs(e, ws, dx);
@@ -257,7 +310,7 @@ impl Problem {
             && (1..rows.len())
                 .all(|k| !(matches!(rows[k], Row::Slide(_)) && rows[k - 1] == Row::Delassus));
         let x = match symmetric
-            .then(|| self.solve_cholesky(&rhs, eps, ws))
+            .then(|| self.solve_cholesky(&rhs, eps, opts.keep_analysis, ws))
             .flatten()
         {
             Some(x) => {
@@ -305,80 +358,133 @@ impl Problem {
             .collect()
     }
 
-    /// The pattern of W on the Delassus rows of `ws`, column by column: the whole of it,
-    /// or with `lower` its lower triangle.
-    fn reduced_pattern(&self, ws: &Workspace, lower: bool) -> SymbolicSparseColMat<usize> {
+    /// The pattern of W on the rows `rows` (sorted; `pos` their places, `usize::MAX`
+    /// outside), column by column: the whole of it, or with `lower` its lower triangle.
+    fn pattern_on(
+        &self,
+        rows: &[usize],
+        pos: &[usize],
+        lower: bool,
+    ) -> SymbolicSparseColMat<usize> {
         let (sym, _) = self.w.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-        let mut col_ptr = Vec::with_capacity(ws.act.len() + 1);
+        let mut col_ptr = Vec::with_capacity(rows.len() + 1);
         let mut row_idx = Vec::new();
         col_ptr.push(0);
-        for (p, &j) in ws.act.iter().enumerate() {
+        for (p, &j) in rows.iter().enumerate() {
             for &i in &ri[cp[j]..cp[j + 1]] {
-                let q = ws.pos[i];
+                let q = pos[i];
                 if q != usize::MAX && (!lower || q >= p) {
                     row_idx.push(q);
                 }
             }
             col_ptr.push(row_idx.len());
         }
-        let na = ws.act.len();
-        SymbolicSparseColMat::new_checked(na, na, col_ptr, None, row_idx)
+        let n = rows.len();
+        SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx)
+    }
+
+    /// A symbolic analysis (by `analyse`) of W's pattern on `rows` (the lower triangle
+    /// with `lower`).
+    fn analysis<S>(
+        &self,
+        rows: Vec<usize>,
+        lower: bool,
+        analyse: impl FnOnce(&SymbolicSparseColMat<usize>) -> Option<S>,
+    ) -> Option<Analysis<S>> {
+        let mut pos = vec![usize::MAX; self.diag.len()];
+        for (p, &k) in rows.iter().enumerate() {
+            pos[k] = p;
+        }
+        let pattern = self.pattern_on(&rows, &pos, lower);
+        let symbolic = analyse(&pattern)?;
+        Some(Analysis {
+            rows,
+            pos,
+            pattern,
+            symbolic,
+        })
+    }
+
+    /// The right-hand side on the rows of an analysis `a`: D_i rhs_i (with `scaled`) or
+    /// rhs_i on the Delassus rows of `ws`, 0 on the identity rows.
+    fn rhs_on<S>(&self, a: &Analysis<S>, ws: &Workspace, rhs: &[f64], scaled: bool) -> Vec<f64> {
+        a.rows
+            .iter()
+            .map(|&i| match ws.pos[i] {
+                usize::MAX => 0.0,
+                p if scaled => self.diag[i] * rhs[p],
+                p => rhs[p],
+            })
+            .collect()
     }
 
     /// Solves the symmetric reduced system (W_AA + εD_A) x = D_A rhs by sparse Cholesky
-    /// (the system D_A⁻¹W_AA + εI times D_A). `None` when the analysis or the factor fails.
-    fn solve_cholesky(&self, rhs: &[f64], eps: f64, ws: &mut Workspace) -> Option<Vec<f64>> {
-        if ws.llt.is_none() {
-            let pattern = self.reduced_pattern(ws, true);
-            let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower).ok()?;
-            ws.llt = Some((pattern, symbolic));
+    /// (the system D_A⁻¹W_AA + εI times D_A), on the rows of the kept analysis (see
+    /// [`Analysis`]; with `keep` false, on A alone). `None` when the analysis or the
+    /// factor fails.
+    fn solve_cholesky(
+        &self,
+        rhs: &[f64],
+        eps: f64,
+        keep: bool,
+        ws: &mut Workspace,
+    ) -> Option<Vec<f64>> {
+        if !ws.llt.as_ref().is_some_and(|a| a.serves(&ws.act)) {
+            let rows = ws.cover(ws.llt.as_ref(), keep);
+            ws.llt = None;
+            ws.llt = Some(self.analysis(rows, true, |p| {
+                SymbolicLlt::try_new(p.as_ref(), Side::Lower).ok()
+            })?);
+            ws.analyses += 1;
         }
-        let Workspace {
-            act,
-            pos,
-            llt,
-            values,
-            ..
-        } = ws;
-        let (pattern, symbolic) = llt.as_ref()?;
+        let a = ws.llt.as_ref()?;
         let (sym, val) = self.w.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
-        // Column j's lower triangle: W's rows i ≥ j of A, in W's (sorted) row order, which
-        // is the pattern's, since `pos` increases with the row.
+        // Column j's lower triangle: W's rows i ≥ j of the analysis, in W's (sorted) row
+        // order, which is the pattern's, since `a.pos` increases with the row. Entries
+        // with a row or column outside A are 0, the diagonal of such a row W_jj.
+        let mut values = std::mem::take(&mut ws.values);
         values.clear();
-        for &j in act.iter() {
+        for &j in &a.rows {
             let (c0, c1) = (cp[j], cp[j + 1]);
             let first = c0 + ri[c0..c1].partition_point(|&i| i < j);
+            let j_act = ws.pos[j] != usize::MAX;
             for k in first..c1 {
                 let i = ri[k];
-                if pos[i] == usize::MAX {
+                if a.pos[i] == usize::MAX {
                     continue;
                 }
-                let mut v = val[k];
-                if i == j {
-                    v += eps * self.diag[j];
-                }
+                let v = if j_act && ws.pos[i] != usize::MAX {
+                    val[k] + if i == j { eps * self.diag[j] } else { 0.0 }
+                } else if i == j {
+                    self.diag[j]
+                } else {
+                    0.0
+                };
                 values.push(v);
             }
         }
-        if values.len() != pattern.row_idx().len() {
-            return None;
-        }
-        let mat = SparseColMatRef::new(pattern.as_ref(), values.as_slice());
-        let llt = Llt::try_new_with_symbolic(symbolic.clone(), mat, Side::Lower).ok()?;
-        let mut x: Vec<f64> = act
-            .iter()
-            .zip(rhs)
-            .map(|(&i, b)| self.diag[i] * b)
-            .collect();
-        let na = x.len();
-        llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
-        x.iter().all(|v| v.is_finite()).then_some(x)
+        let x = (values.len() == a.pattern.row_idx().len())
+            .then(|| {
+                let mat = SparseColMatRef::new(a.pattern.as_ref(), values.as_slice());
+                Llt::try_new_with_symbolic(a.symbolic.clone(), mat, Side::Lower).ok()
+            })
+            .flatten()
+            .map(|llt| {
+                let mut x = self.rhs_on(a, ws, rhs, true);
+                let n = x.len();
+                llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
+                ws.act.iter().map(|&i| x[a.pos[i]]).collect::<Vec<f64>>()
+            });
+        ws.values = values;
+        x.filter(|x| x.iter().all(|v| v.is_finite()))
     }
 
-    /// Solves the reduced system (W_AA + W_AS C)/W_kk + εI of `step` by sparse LU.
-    /// `None` when the analysis or the factor fails.
+    /// Solves the reduced system (W_AA + W_AS C)/W_kk + εI of `step` by sparse LU, on the
+    /// Delassus rows alone: its analysis is kept only while they do not change (an LU on
+    /// a superset took up to 1.4× the time; docs/decisions.md). `None` when the analysis
+    /// or the factor fails.
     fn solve_lu(
         &self,
         rhs: Vec<f64>,
@@ -386,43 +492,53 @@ impl Problem {
         eps: f64,
         ws: &mut Workspace,
     ) -> Option<Vec<f64>> {
-        if ws.lu.is_none() {
-            let pattern = self.reduced_pattern(ws, false);
-            let symbolic = SymbolicLu::try_new(pattern.as_ref()).ok()?;
-            ws.lu = Some((pattern, symbolic));
+        if !ws.lu.as_ref().is_some_and(|a| a.rows == ws.act) {
+            ws.lu = None;
+            let rows = ws.act.clone();
+            ws.lu = Some(self.analysis(rows, false, |p| SymbolicLu::try_new(p.as_ref()).ok())?);
+            ws.analyses += 1;
         }
-        if !self.jacobian_values(rows, eps, &ws.act, &ws.pos, &mut ws.values) {
-            return None;
-        }
-        let (pattern, symbolic) = ws.lu.as_ref()?;
-        let jac = SparseColMatRef::new(pattern.as_ref(), ws.values.as_slice());
-        let lu = Lu::try_new_with_symbolic(symbolic.clone(), jac).ok()?;
-        let mut x = rhs;
-        let na = x.len();
-        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
-        Some(x)
+        let a = ws.lu.as_ref()?;
+        let mut values = std::mem::take(&mut ws.values);
+        let ok = self.jacobian_values(rows, eps, a, &ws.pos, &mut values);
+        let x = ok
+            .then(|| {
+                let jac = SparseColMatRef::new(a.pattern.as_ref(), values.as_slice());
+                Lu::try_new_with_symbolic(a.symbolic.clone(), jac).ok()
+            })
+            .flatten()
+            .map(|lu| {
+                let mut x = self.rhs_on(a, ws, &rhs, false);
+                let n = x.len();
+                lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
+                ws.act.iter().map(|&i| x[a.pos[i]]).collect::<Vec<f64>>()
+            });
+        ws.values = values;
+        x
     }
 
     /// The values of the reduced Jacobian (W_AA + W_AS C)/W_kk + ε I on the pattern of
-    /// the Delassus rows `act` (`pos`: each row's place in `act`, or `usize::MAX`), column
-    /// by column into `values` (-). Returns `false` when a sliding tangent's column of W
-    /// has another pattern than its normal's.
-    fn jacobian_values(
+    /// the analysis `a`, column by column into `values` (-): rows and columns outside the
+    /// Delassus rows (`pos`: each row's place among them, or `usize::MAX`) are those of
+    /// the identity. Returns `false` when a sliding tangent's column of W has another
+    /// pattern than its normal's.
+    fn jacobian_values<S>(
         &self,
         rows: &[Row],
         eps: f64,
-        act: &[usize],
+        a: &Analysis<S>,
         pos: &[usize],
         values: &mut Vec<f64>,
     ) -> bool {
         let (sym, val) = self.w.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         values.clear();
-        for &j in act {
+        for &j in &a.rows {
+            let j_act = pos[j] != usize::MAX;
             // A sliding tangent of this normal adds c W_it / W_ii: columns j and j + 1
             // of W have the same rows (the contact's bodies).
             let slide = match rows.get(j + 1) {
-                Some(Row::Slide(c)) if self.dims == 2 && j % 2 == 0 => *c,
+                Some(Row::Slide(c)) if j_act && self.dims == 2 && j % 2 == 0 => *c,
                 _ => 0.0,
             };
             let kt = if slide != 0.0 { cp[j + 1] } else { 0 };
@@ -431,17 +547,24 @@ impl Problem {
             }
             for k in cp[j]..cp[j + 1] {
                 let i = ri[k];
-                if pos[i] == usize::MAX {
+                if a.pos[i] == usize::MAX {
                     continue;
                 }
-                let mut v = val[k];
-                if slide != 0.0 {
-                    v += slide * val[kt + (k - cp[j])];
-                }
-                v /= self.diag[i];
-                if i == j {
-                    v += eps;
-                }
+                let v = if j_act && pos[i] != usize::MAX {
+                    let mut v = val[k];
+                    if slide != 0.0 {
+                        v += slide * val[kt + (k - cp[j])];
+                    }
+                    v /= self.diag[i];
+                    if i == j {
+                        v += eps;
+                    }
+                    v
+                } else if i == j {
+                    1.0
+                } else {
+                    0.0
+                };
                 values.push(v);
             }
         }
@@ -528,6 +651,7 @@ impl Problem {
             residual: if converged { cur.residual } else { best.1 },
             cholesky_solves: ws.cholesky_solves,
             lu_solves: ws.lu_solves,
+            analyses: ws.analyses,
         }
     }
 }

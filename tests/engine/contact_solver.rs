@@ -450,22 +450,40 @@ fn newton_steps_by_cholesky_and_by_lu_agree() {
     // solution (assert_same_solution's bound from the tolerance). The counts show which
     // factor solved each step: all by Cholesky when no tangent slides (frictionless, or
     // μ = 0 where every tangent row is the identity), none with `cholesky: false`.
+    //
+    // The Cholesky factor is by default analysed on rows that cover the Delassus rows
+    // (the others identity rows, see newton.rs); with `keep_analysis: false` on the
+    // Delassus rows alone, anew at every change. Both solve the same reduced system, so
+    // they must agree too, and the kept analysis must be redone less often: at most as
+    // often on each problem and, summed over the problems, less (else the covering path
+    // was never taken and this test would not check it).
     let tol = ContactSettings::default().tolerance;
     let chol = newton::Options::default();
+    let fresh = newton::Options {
+        keep_analysis: false,
+        ..Default::default()
+    };
     let lu = newton::Options {
         cholesky: false,
         ..Default::default()
     };
+    let analyses = std::cell::Cell::new((0, 0));
     let check = |p: &Problem, frictionless: bool, what: &str| {
         let (a, ra, oa) = newton_alone(p, &chol, tol);
         let (b, rb, ob) = newton_alone(p, &lu, tol);
+        let (f, rf, of) = newton_alone(p, &fresh, tol);
         assert_eq!(ob.cholesky_solves, 0, "{what}: {ob:?}");
         if frictionless {
             assert_eq!(oa.lu_solves, 0, "{what}: {oa:?}");
+            assert!(oa.analyses <= of.analyses, "{what}: {oa:?} / {of:?}");
+            let (k, n) = analyses.get();
+            analyses.set((k + oa.analyses, n + of.analyses));
         }
         assert_eq!(ra.converged, rb.converged, "{what}: {oa:?} / {ob:?}");
+        assert_eq!(ra.converged, rf.converged, "{what}: {oa:?} / {of:?}");
         if ra.converged {
             assert_same_solution(p, &a, &b, tol, what);
+            assert_same_solution(p, &a, &f, tol, &format!("{what}, kept / fresh analysis"));
         }
         ra.converged as usize
     };
@@ -487,6 +505,8 @@ fn newton_steps_by_cholesky_and_by_lu_agree() {
         converged += check(p, true, &format!("pressed discs, step {step}"));
     });
     assert!(converged >= 80, "only {converged} problems compared");
+    let (kept, anew) = analyses.get();
+    assert!(kept < anew, "analyses: {kept} kept against {anew} anew");
 }
 
 /// The compaction box of `count` discs (2–4 mm, `cells` across the mean diameter) with

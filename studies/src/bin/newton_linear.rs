@@ -1,6 +1,7 @@
 //! The linear solve of the semismooth Newton contact method (`src/contact/newton.rs`):
-//! sparse Cholesky of the symmetric reduced system W_AA + εD_A against sparse LU of the
-//! same system scaled by D_A⁻¹, on the same contact problems.
+//! sparse Cholesky of the symmetric reduced system W_AA + εD_A, with its symbolic analysis
+//! kept while it covers the active rows (the default) and redone at every change of them,
+//! against sparse LU of the same system scaled by D_A⁻¹, on the same contact problems.
 //!
 //!   cargo run --release -p mpmcd-studies --bin newton_linear -- [--count N] [--speed V]
 //!       [--steps N] [--skip N] [--friction MU]
@@ -11,9 +12,9 @@
 //! contacts every half cell below 1 m/s. It steps `skip` steps (default 40), then on each of
 //! the next `steps` steps (default 20) takes the step's contact problem
 //! (`Scene::contact_problem`) and runs Newton alone on it from the step's warm start, with
-//! Cholesky and with LU, alternately, timing each (median of 3 runs). One thread. Prints
-//! per step the contacts, Newton's iterations and outcome and the times, and the ratio of
-//! the summed times.
+//! the two Cholesky variants and with LU, in turn, timing each (median of 3 runs). One
+//! thread. Prints per step the contacts, Newton's iterations and outcome, the symbolic
+//! analyses and the times, and the ratios of the summed times.
 
 use std::time::Instant;
 
@@ -77,18 +78,20 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
     for _ in 0..skip {
         scene.step()?;
     }
-    println!("| step | contacts | Newton iterations (Cholesky / LU) | converged | Cholesky (ms) | LU (ms) | auto: sweeps + Newton (ms) | newton chain (ms) |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| step | contacts | Newton iterations (Cholesky kept / fresh / LU) | converged | analyses (kept / fresh) | Cholesky kept (ms) | Cholesky fresh (ms) | LU (ms) | auto: sweeps + Newton (ms) | newton chain (ms) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let tolerance = scene.settings.contact.tolerance;
-    let (mut t_chol, mut t_lu, mut t_auto, mut t_newton) = (0.0, 0.0, 0.0, 0.0);
+    let (mut t_chol, mut t_fresh, mut t_lu) = (0.0, 0.0, 0.0);
+    let (mut t_auto, mut t_newton) = (0.0, 0.0);
     for k in 0..steps {
         let p = scene.contact_problem()?;
         let scale = problem::velocity_scale(&p.contacts);
         if let Some(prob) = Problem::assemble(&p.contacts, &p.ops, &p.entries, scale) {
             let warm = prob.impulses(&p.contacts);
-            let solve = |cholesky: bool| {
+            let solve = |cholesky: bool, keep_analysis: bool| {
                 let opts = newton::Options {
                     cholesky,
+                    keep_analysis,
                     ..Default::default()
                 };
                 let mut r = warm.clone();
@@ -96,17 +99,20 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
                 let out = prob.iterate(&mut r, tolerance, &opts);
                 (t.elapsed().as_secs_f64(), out)
             };
-            let (mut tc, mut tl) = (Vec::new(), Vec::new());
-            let (mut oc, mut ol) = (None, None);
+            let (mut tc, mut tf, mut tl) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut oc, mut of, mut ol) = (None, None, None);
             for _ in 0..3 {
-                let (t, o) = solve(true);
+                let (t, o) = solve(true, true);
                 tc.push(t);
                 oc = Some(o);
-                let (t, o) = solve(false);
+                let (t, o) = solve(true, false);
+                tf.push(t);
+                of = Some(o);
+                let (t, o) = solve(false, true);
                 tl.push(t);
                 ol = Some(o);
             }
-            let (oc, ol) = (oc.unwrap(), ol.unwrap());
+            let (oc, of, ol) = (oc.unwrap(), of.unwrap(), ol.unwrap());
             let chain = |solver: ContactSolver| {
                 let settings = ContactSettings {
                     solver,
@@ -121,18 +127,24 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
             let (tn, _) = chain(ContactSolver::Newton);
             t_auto += ta;
             t_newton += tn;
-            let (mc, ml) = (median(&mut tc), median(&mut tl));
+            let (mc, mf, ml) = (median(&mut tc), median(&mut tf), median(&mut tl));
             t_chol += mc;
+            t_fresh += mf;
             t_lu += ml;
             println!(
-                "| {} | {} | {} / {} | {} / {} | {:.2} | {:.2} | {} + {} ({:.2}) | {:.2} |",
+                "| {} | {} | {} / {} / {} | {} / {} / {} | {} / {} | {:.2} | {:.2} | {:.2} | {} + {} ({:.2}) | {:.2} |",
                 skip + k,
                 p.contacts.len(),
                 oc.iterations,
+                of.iterations,
                 ol.iterations,
                 oc.converged,
+                of.converged,
                 ol.converged,
+                oc.analyses,
+                of.analyses,
                 mc * 1e3,
+                mf * 1e3,
                 ml * 1e3,
                 ra.iterations - ra.newton - ra.mprgp,
                 ra.newton,
@@ -143,9 +155,11 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
         scene.step()?;
     }
     println!(
-        "\nsum: Cholesky {:.3} s, LU {:.3} s, ratio {:.3}",
+        "\nsum: Cholesky kept {:.3} s, Cholesky fresh {:.3} s, LU {:.3} s; kept / fresh {:.3}, kept / LU {:.3}",
         t_chol,
+        t_fresh,
         t_lu,
+        t_chol / t_fresh,
         t_chol / t_lu
     );
     println!(
