@@ -63,9 +63,11 @@ pub enum Error {
         volume: f64,
     },
     /// A material point of a scene with walls or body contacts moved more than
-    /// [`crate::scene::MAX_CELLS_PER_STEP`] cells in one step: the step is linearised on
-    /// the contact geometry of its start, so such a step is retried with a smaller dt (unjammed grains under slow loading at
-    /// long steps have almost no inertia to hold them and can jump many cells).
+    /// [`crate::scene::MAX_CELLS_PER_STEP`] cells in one step, and so did its body's
+    /// boundary (a disc spinning about its centre passes): the step is linearised on the
+    /// contact geometry of its start, so such a step is retried with a smaller dt
+    /// (unjammed grains under slow loading at long steps have almost no inertia to hold
+    /// them and can jump many cells).
     #[error("step {step}: point {point} of body {body} moved {cells:.2} cells in one step (at most {limit} allowed)")]
     MovedTooFar {
         step: u64,

@@ -3,7 +3,7 @@
 //! step, stage, body and point or node; the step driver then retries the step with a
 //! smaller dt.
 
-use crate::body::Body;
+use crate::body::{nearest_on_polyline, Body};
 use crate::contact::Contact;
 use crate::error::{Error, Result};
 use crate::math::Vec2;
@@ -153,8 +153,13 @@ pub(super) fn points_finite(bodies: &[Body], step: u64) -> Result<()> {
     Ok(())
 }
 
-/// After an attempt: no material point moved more than [`MAX_CELLS_PER_STEP`] cells of
-/// `cell` (m) from its position in `before` (the bodies at the start of the step).
+/// After an attempt: no body moved more than [`MAX_CELLS_PER_STEP`] cells of `cell` (m)
+/// from where it was in `before` (the bodies at the start of the step), as the contact
+/// geometry sees it. A body passes when none of its material points moved that far, or
+/// else when its boundary did not ([`boundary_motion`]): a disc spinning about its centre
+/// moves its points along its own outline, which changes no gap (the frictionless discs of
+/// a slow compaction spin by up to 0.2 rad a step at long steps, see docs/decisions.md).
+/// The error names the point that moved farthest in a body whose boundary moved too far.
 pub(super) fn points_within_a_cell(
     bodies: &[Body],
     before: &[Body],
@@ -164,17 +169,26 @@ pub(super) fn points_within_a_cell(
     let limit = MAX_CELLS_PER_STEP * cell;
     let mut worst: Option<(usize, usize, f64)> = None;
     for (bi, (b, b0)) in bodies.iter().zip(before).enumerate() {
-        for (pi, (x, x0)) in b
+        let farthest = b
             .points
             .position
             .iter()
             .zip(&b0.points.position)
+            .map(|(x, x0)| (x - x0).norm())
             .enumerate()
-        {
-            let d = (x - x0).norm();
-            if d > limit && worst.is_none_or(|(_, _, w)| d > w) {
-                worst = Some((bi, pi, d));
-            }
+            .fold(None, |w: Option<(usize, f64)>, (pi, d)| {
+                if d > limit && w.is_none_or(|(_, wd)| d > wd) {
+                    Some((pi, d))
+                } else {
+                    w
+                }
+            });
+        let Some((pi, d)) = farthest else { continue };
+        if boundary_motion(b, b0, limit) <= limit {
+            continue;
+        }
+        if worst.is_none_or(|(_, _, w)| d > w) {
+            worst = Some((bi, pi, d));
         }
     }
     match worst {
@@ -186,5 +200,129 @@ pub(super) fn points_within_a_cell(
             limit: MAX_CELLS_PER_STEP,
         }),
         None => Ok(()),
+    }
+}
+
+/// How far the boundary of a body moved from `before` to `after` (m), as a bound on what a
+/// contact gap sees: |d| + max_k dist(x_k − d, Γ₀), with d the mean displacement of the
+/// body's material points, x_k its boundary markers after the step and Γ₀ its boundary
+/// polyline before it. A translation counts in full, a deformation by how far the outline
+/// moved, and a rotation by how far it moves the outline off itself: nothing for a disc
+/// about its centre, in full for the corner of a square. Distances are searched up to
+/// `reach` (m); a marker farther off counts as 2 `reach`, past any limit at or below
+/// `reach`.
+pub(super) fn boundary_motion(after: &Body, before: &Body, reach: f64) -> f64 {
+    let n = after.points.position.len().max(1) as f64;
+    let d = after
+        .points
+        .position
+        .iter()
+        .zip(&before.points.position)
+        .fold(Vec2::zeros(), |a, (x, x0)| a + (x - x0))
+        / n;
+    let shift = d.norm();
+    if shift > reach {
+        return shift;
+    }
+    let off = after
+        .surface
+        .iter()
+        .map(|x| {
+            nearest_on_polyline(&before.surface, &(x - d), reach)
+                .map_or(2.0 * reach, |near| near.distance.abs())
+        })
+        .fold(0.0f64, f64::max);
+    shift + off
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CELL: f64 = 1e-3;
+
+    /// A disc of 6 cells' radius at the origin, 2×2 points per cell.
+    fn disc() -> Body {
+        Body::disc(
+            0,
+            0,
+            1000.0,
+            Vec2::zeros(),
+            6.0 * CELL,
+            CELL,
+            2,
+            Vec2::zeros(),
+        )
+        .unwrap()
+    }
+
+    /// `b` with every point and marker mapped by `f`.
+    fn moved(b: &Body, f: impl Fn(&Vec2) -> Vec2) -> Body {
+        let mut m = b.clone();
+        for x in m.points.position.iter_mut().chain(m.surface.iter_mut()) {
+            *x = f(x);
+        }
+        m
+    }
+
+    fn rotate(a: f64) -> impl Fn(&Vec2) -> Vec2 {
+        move |x| Vec2::new(a.cos() * x.x - a.sin() * x.y, a.sin() * x.x + a.cos() * x.y)
+    }
+
+    #[test]
+    fn a_spinning_disc_passes_and_a_shift_a_growth_or_a_spinning_square_does_not() {
+        let d = disc();
+        // Spin by 0.3 rad: the rim points move 1.8 cells, along the outline. The markers
+        // lie on the circle and the outline is the polygon through them, so a rotated
+        // marker lies off it by at most a chord's sagitta, s²/(8R) for marker spacing
+        // s ≤ 1 cell: 1/48 cell at R = 6 cells. 0.05 cell bounds it.
+        let spun = moved(&d, rotate(0.3));
+        let rim = spun.points.position.iter().zip(&d.points.position);
+        assert!(rim.map(|(x, x0)| (x - x0).norm()).fold(0.0, f64::max) > 1.5 * CELL);
+        assert!(boundary_motion(&spun, &d, CELL) < 0.05 * CELL);
+        assert!(points_within_a_cell(&[spun], &[d.clone()], CELL, 0).is_ok());
+        // A shift of 1.5 cells counts in full.
+        let shifted = moved(&d, |x| x + Vec2::new(1.5 * CELL, 0.0));
+        assert!(boundary_motion(&shifted, &d, CELL) >= 1.5 * CELL - 1e-12);
+        assert!(points_within_a_cell(&[shifted], &[d.clone()], CELL, 0).is_err());
+        // A growth of the radius by 1.2 cells: the outline moves by 1.2 cells.
+        let grown = moved(&d, |x| x * (7.2 / 6.0));
+        assert!(points_within_a_cell(&[grown], &[d.clone()], CELL, 0).is_err());
+        // A square of half-width 6 cells spun by 0.3 rad: its corners (8.49 cells out)
+        // leave the old outline by 8.49 sin(45° + 17.2°) − 6 = 1.5 cells, within the
+        // 0.05 cell of a marker's sagitta (the markers lie on the square's sides).
+        let h = 6.0 * CELL;
+        let mut square = d.clone();
+        square.surface = (0..96)
+            .map(|k| {
+                let (side, t) = (k / 24, (k % 24) as f64 / 24.0);
+                let s = -h + 2.0 * h * t;
+                match side {
+                    0 => Vec2::new(s, -h),
+                    1 => Vec2::new(h, s),
+                    2 => Vec2::new(-s, h),
+                    _ => Vec2::new(-h, -s),
+                }
+            })
+            .collect();
+        square.points.position = (0..24 * 24)
+            .map(|k| {
+                Vec2::new(
+                    -h + (0.5 + (k % 24) as f64) * h / 12.0,
+                    -h + (0.5 + (k / 24) as f64) * h / 12.0,
+                )
+            })
+            .collect();
+        let n = square.points.position.len();
+        square.points.velocity = vec![Vec2::zeros(); n];
+        let spun_square = moved(&square, rotate(0.3));
+        let m = boundary_motion(&spun_square, &square, 2.0 * CELL);
+        let corner = (h * 2f64.sqrt() * (std::f64::consts::FRAC_PI_4 + 0.3).sin() - h) / CELL;
+        assert!(
+            (m / CELL - corner).abs() < 0.05,
+            "{} cells, {corner} expected",
+            m / CELL
+        );
+        assert!(points_within_a_cell(&[spun_square], &[square], CELL, 0).is_err());
     }
 }
