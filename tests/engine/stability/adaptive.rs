@@ -161,3 +161,50 @@ fn scene_check_warns_about_fast_motion_only_when_it_matters() {
     // A warning is one sentence: no run of spaces from a lost line continuation.
     assert!(w.iter().all(|m| !m.contains("  ")), "{w:?}");
 }
+
+/// The step guard retries a step in which a body's boundary moved more than a cell, not
+/// one in which a disc only spun about its centre (its points move along its own outline,
+/// which changes no contact gap; the frictionless discs of a slow compaction spin like
+/// this at long steps). A free elastic disc of 12 cells across, 2 cells above a wall (so
+/// the guard is on), at dt = 10 ms (about 400× the explicit limit), given a rigid spin
+/// whose rim moves 1.5 cells a step: no retry in 8 steps. The same disc translating
+/// parallel to the wall at the same rim speed moves its boundary 1.5 cells a step and
+/// must be retried. (With the guard on points alone both are retried.)
+#[test]
+fn a_spinning_disc_is_not_retried_but_a_sliding_one_is() {
+    let cells = 12.0;
+    let cell = DIAMETER / cells;
+    let (radius, dt) = (DIAMETER / 2.0, 1e-2);
+    let rim_speed = 1.5 * cell / dt;
+    let run = |spin: bool| {
+        let mut s = Scene::new(cell, settings(dt)).unwrap();
+        let m = s.add_material(elastic(YOUNG, 0.3));
+        let center = Vec2::new(0.0, radius + 2.0 * cell);
+        let v = if spin {
+            Vec2::zeros()
+        } else {
+            Vec2::new(rim_speed, 0.0)
+        };
+        s.add_disc(center, radius, m, v).unwrap();
+        s.add_wall(Vec2::zeros(), Vec2::new(0.0, 1.0), 0.0).unwrap();
+        if spin {
+            // ω = rim speed / R (25 rad/s): the centrifugal stress ρω²R² = 0.56 kPa,
+            // 6·10⁻⁵ E, leaves the outline in place to far below a cell.
+            let omega = rim_speed / radius;
+            let b = &mut s.bodies[0];
+            for (v, x) in b.points.velocity.iter_mut().zip(&b.points.position) {
+                let r = x - center;
+                *v = omega * Vec2::new(-r.y, r.x);
+            }
+        }
+        assert!(s.plan().walls);
+        let mut retries = 0;
+        for _ in 0..8 {
+            retries += s.step().unwrap().retries;
+        }
+        assert_finite(&s, if spin { "spinning" } else { "sliding" });
+        retries
+    };
+    assert_eq!(run(true), 0, "the spinning disc was retried");
+    assert!(run(false) > 0, "the sliding disc was not retried");
+}
