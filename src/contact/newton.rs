@@ -406,15 +406,14 @@ impl Problem {
         })
     }
 
-    /// The right-hand side on the rows of an analysis `a`: D_i rhs_i (with `scaled`) or
-    /// rhs_i on the Delassus rows of `ws`, 0 on the identity rows.
-    fn rhs_on<S>(&self, a: &Analysis<S>, ws: &Workspace, rhs: &[f64], scaled: bool) -> Vec<f64> {
+    /// The right-hand side D_i rhs_i on the rows of an analysis `a`: on the Delassus rows
+    /// of `ws`, and 0 on the identity rows.
+    fn rhs_on<S>(&self, a: &Analysis<S>, ws: &Workspace, rhs: &[f64]) -> Vec<f64> {
         a.rows
             .iter()
             .map(|&i| match ws.pos[i] {
                 usize::MAX => 0.0,
-                p if scaled => self.diag[i] * rhs[p],
-                p => rhs[p],
+                p => self.diag[i] * rhs[p],
             })
             .collect()
     }
@@ -430,7 +429,7 @@ impl Problem {
         keep: bool,
         ws: &mut Workspace,
     ) -> Option<Vec<f64>> {
-        if !ws.llt.as_ref().is_some_and(|a| a.serves(&ws.act)) {
+        if ws.llt.as_ref().is_none_or(|a| !a.serves(&ws.act)) {
             let rows = ws.cover(ws.llt.as_ref(), keep);
             ws.llt = None;
             ws.llt = Some(self.analysis(rows, true, |p| {
@@ -472,7 +471,7 @@ impl Problem {
             })
             .flatten()
             .map(|llt| {
-                let mut x = self.rhs_on(a, ws, rhs, true);
+                let mut x = self.rhs_on(a, ws, rhs);
                 let n = x.len();
                 llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
                 ws.act.iter().map(|&i| x[a.pos[i]]).collect::<Vec<f64>>()
@@ -492,53 +491,44 @@ impl Problem {
         eps: f64,
         ws: &mut Workspace,
     ) -> Option<Vec<f64>> {
-        if !ws.lu.as_ref().is_some_and(|a| a.rows == ws.act) {
+        if ws.lu.as_ref().is_none_or(|a| a.rows != ws.act) {
             ws.lu = None;
             let rows = ws.act.clone();
             ws.lu = Some(self.analysis(rows, false, |p| SymbolicLu::try_new(p.as_ref()).ok())?);
             ws.analyses += 1;
         }
-        let a = ws.lu.as_ref()?;
-        let mut values = std::mem::take(&mut ws.values);
-        let ok = self.jacobian_values(rows, eps, a, &ws.pos, &mut values);
-        let x = ok
-            .then(|| {
-                let jac = SparseColMatRef::new(a.pattern.as_ref(), values.as_slice());
-                Lu::try_new_with_symbolic(a.symbolic.clone(), jac).ok()
-            })
-            .flatten()
-            .map(|lu| {
-                let mut x = self.rhs_on(a, ws, &rhs, false);
-                let n = x.len();
-                lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
-                ws.act.iter().map(|&i| x[a.pos[i]]).collect::<Vec<f64>>()
-            });
-        ws.values = values;
-        x
+        let (pattern, symbolic) = ws.lu.as_ref().map(|a| (&a.pattern, &a.symbolic))?;
+        if !self.jacobian_values(rows, eps, &ws.act, &ws.pos, &mut ws.values) {
+            return None;
+        }
+        let jac = SparseColMatRef::new(pattern.as_ref(), ws.values.as_slice());
+        let lu = Lu::try_new_with_symbolic(symbolic.clone(), jac).ok()?;
+        let mut x = rhs;
+        let na = x.len();
+        lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, na, 1));
+        Some(x)
     }
 
     /// The values of the reduced Jacobian (W_AA + W_AS C)/W_kk + ε I on the pattern of
-    /// the analysis `a`, column by column into `values` (-): rows and columns outside the
-    /// Delassus rows (`pos`: each row's place among them, or `usize::MAX`) are those of
-    /// the identity. Returns `false` when a sliding tangent's column of W has another
-    /// pattern than its normal's.
-    fn jacobian_values<S>(
+    /// the Delassus rows `act` (`pos`: each row's place in `act`, or `usize::MAX`), column
+    /// by column into `values` (-). Returns `false` when a sliding tangent's column of W
+    /// has another pattern than its normal's.
+    fn jacobian_values(
         &self,
         rows: &[Row],
         eps: f64,
-        a: &Analysis<S>,
+        act: &[usize],
         pos: &[usize],
         values: &mut Vec<f64>,
     ) -> bool {
         let (sym, val) = self.w.parts();
         let (cp, ri) = (sym.col_ptr(), sym.row_idx());
         values.clear();
-        for &j in &a.rows {
-            let j_act = pos[j] != usize::MAX;
+        for &j in act {
             // A sliding tangent of this normal adds c W_it / W_ii: columns j and j + 1
             // of W have the same rows (the contact's bodies).
             let slide = match rows.get(j + 1) {
-                Some(Row::Slide(c)) if j_act && self.dims == 2 && j % 2 == 0 => *c,
+                Some(Row::Slide(c)) if self.dims == 2 && j % 2 == 0 => *c,
                 _ => 0.0,
             };
             let kt = if slide != 0.0 { cp[j + 1] } else { 0 };
@@ -547,24 +537,17 @@ impl Problem {
             }
             for k in cp[j]..cp[j + 1] {
                 let i = ri[k];
-                if a.pos[i] == usize::MAX {
+                if pos[i] == usize::MAX {
                     continue;
                 }
-                let v = if j_act && pos[i] != usize::MAX {
-                    let mut v = val[k];
-                    if slide != 0.0 {
-                        v += slide * val[kt + (k - cp[j])];
-                    }
-                    v /= self.diag[i];
-                    if i == j {
-                        v += eps;
-                    }
-                    v
-                } else if i == j {
-                    1.0
-                } else {
-                    0.0
-                };
+                let mut v = val[k];
+                if slide != 0.0 {
+                    v += slide * val[kt + (k - cp[j])];
+                }
+                v /= self.diag[i];
+                if i == j {
+                    v += eps;
+                }
                 values.push(v);
             }
         }

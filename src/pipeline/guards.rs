@@ -280,14 +280,14 @@ mod tests {
         let rim = spun.points.position.iter().zip(&d.points.position);
         assert!(rim.map(|(x, x0)| (x - x0).norm()).fold(0.0, f64::max) > 1.5 * CELL);
         assert!(boundary_motion(&spun, &d, CELL) < 0.05 * CELL);
-        assert!(points_within_a_cell(&[spun], &[d.clone()], CELL, 0).is_ok());
+        assert!(points_within_a_cell(&[spun], std::slice::from_ref(&d), CELL, 0).is_ok());
         // A shift of 1.5 cells counts in full.
         let shifted = moved(&d, |x| x + Vec2::new(1.5 * CELL, 0.0));
         assert!(boundary_motion(&shifted, &d, CELL) >= 1.5 * CELL - 1e-12);
-        assert!(points_within_a_cell(&[shifted], &[d.clone()], CELL, 0).is_err());
+        assert!(points_within_a_cell(&[shifted], std::slice::from_ref(&d), CELL, 0).is_err());
         // A growth of the radius by 1.2 cells: the outline moves by 1.2 cells.
         let grown = moved(&d, |x| x * (7.2 / 6.0));
-        assert!(points_within_a_cell(&[grown], &[d.clone()], CELL, 0).is_err());
+        assert!(points_within_a_cell(&[grown], std::slice::from_ref(&d), CELL, 0).is_err());
         // A square of half-width 6 cells spun by 0.3 rad: its corners (8.49 cells out)
         // leave the old outline by 8.49 sin(45° + 17.2°) − 6 = 1.5 cells, within the
         // 0.05 cell of a marker's sagitta (the markers lie on the square's sides).
