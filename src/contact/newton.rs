@@ -151,9 +151,13 @@ impl<S> Analysis<S> {
     /// extra rows (identity rows in the factor, whose fill is wasted) are at most
     /// [`EXTRA_ROWS`] of them.
     fn serves(&self, act: &[usize]) -> bool {
-        act.iter().all(|&k| self.pos[k] != usize::MAX)
-            && (self.rows.len() - act.len()) as f64 <= EXTRA_ROWS * act.len() as f64
+        act.iter().all(|&k| self.pos[k] != usize::MAX) && few_extra(self.rows.len(), act.len())
     }
+}
+
+/// Whether `rows` rows that cover `act` Delassus rows carry at most [`EXTRA_ROWS`] extra.
+fn few_extra(rows: usize, act: usize) -> bool {
+    (rows - act) as f64 <= EXTRA_ROWS * act as f64
 }
 
 /// Largest share of rows beyond the Delassus rows that a kept symbolic analysis may carry
@@ -179,7 +183,8 @@ struct Workspace {
 }
 
 impl Workspace {
-    /// Takes `act` as the Delassus rows of a system of `m` rows, and their places.
+    /// Takes `act` as the Delassus rows of a system of `m` rows, and their places; the LU's
+    /// analysis, which is on the Delassus rows alone, is dropped.
     fn place(&mut self, act: Vec<usize>, m: usize) {
         self.pos.clear();
         self.pos.resize(m, usize::MAX);
@@ -187,6 +192,7 @@ impl Workspace {
             self.pos[k] = p;
         }
         self.act = act;
+        self.lu = None;
     }
 
     /// The rows of a new analysis for the Delassus rows: with `keep` the union of those of
@@ -199,7 +205,7 @@ impl Workspace {
         let mut rows: Vec<usize> = (0..self.pos.len())
             .filter(|&k| self.pos[k] != usize::MAX || last.pos[k] != usize::MAX)
             .collect();
-        if (rows.len() - self.act.len()) as f64 > EXTRA_ROWS * self.act.len() as f64 {
+        if !few_extra(rows.len(), self.act.len()) {
             rows.clone_from(&self.act);
         }
         rows
@@ -491,8 +497,7 @@ impl Problem {
         eps: f64,
         ws: &mut Workspace,
     ) -> Option<Vec<f64>> {
-        if ws.lu.as_ref().is_none_or(|a| a.rows != ws.act) {
-            ws.lu = None;
+        if ws.lu.is_none() {
             let rows = ws.act.clone();
             ws.lu = Some(self.analysis(rows, false, |p| SymbolicLu::try_new(p.as_ref()).ok())?);
             ws.analyses += 1;
