@@ -293,6 +293,17 @@ fn a_disc_too_fine_for_memory_is_refused() {
     );
 }
 
+/// A string parameter takes its value bare or quoted as Rhai writes a string.
+#[test]
+fn set_strings_bare_or_quoted() {
+    let text = "let s = param(\"s\", \"a\");\nthrow \"value <\" + s + \">\";\n";
+    for set in ["s=nlgs", "s=\"nlgs\"", "s='nlgs'", "s= \"nlgs\" "] {
+        run_text(text, &["--set", set]).expect(2, &["value <nlgs>"]);
+    }
+    // Only a matching pair is a quote.
+    run_text(text, &["--set", "s=\"nlgs"]).expect(2, &["value <\"nlgs>"]);
+}
+
 #[test]
 fn set_values_of_the_wrong_type() {
     let text =

@@ -151,7 +151,12 @@ pub(super) fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dyn
                         .or_else(|_| err(format!("--set {name}={text}: expected true or false")))?,
                 )
             } else if default.is_string() {
-                Dynamic::from(t.to_string())
+                // Written as Rhai writes a string ("nlgs" or 'nlgs') or bare (nlgs).
+                let unquoted = ['"', '\'']
+                    .iter()
+                    .find_map(|&q| t.strip_prefix(q)?.strip_suffix(q))
+                    .unwrap_or(t);
+                Dynamic::from(unquoted.to_string())
             } else {
                 return err(format!(
                     "param(\"{name}\", …): the default must be an integer, number, bool or string"
