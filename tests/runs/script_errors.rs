@@ -293,7 +293,8 @@ fn a_disc_too_fine_for_memory_is_refused() {
     );
 }
 
-/// A string parameter takes its value bare or quoted as Rhai writes a string.
+/// A string parameter takes its value bare, in double quotes (as Rhai writes a string) or
+/// in single quotes.
 #[test]
 fn set_strings_bare_or_quoted() {
     let text = "let s = param(\"s\", \"a\");\nthrow \"value <\" + s + \">\";\n";

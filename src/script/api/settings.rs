@@ -151,7 +151,8 @@ pub(super) fn param(sh: &SharedRef, name: &str, default: Dynamic) -> RResult<Dyn
                         .or_else(|_| err(format!("--set {name}={text}: expected true or false")))?,
                 )
             } else if default.is_string() {
-                // Written as Rhai writes a string ("nlgs" or 'nlgs') or bare (nlgs).
+                // Bare (nlgs), in double quotes as Rhai writes a string ("nlgs"), or in
+                // single quotes as a shell would take them ('nlgs').
                 let unquoted = ['"', '\'']
                     .iter()
                     .find_map(|&q| t.strip_prefix(q)?.strip_suffix(q))
