@@ -33,17 +33,25 @@
 //! change.
 //!
 //! Regularisation: boundary markers a cell apart make W nearly singular (see [`super::nlgs`]), so
-//! the active rows get ε = [`REGULARISATION`] added on the diagonal of the *Jacobian*
-//! only (a compliance ε·W_kk in velocity per unit impulse). F itself is not changed, so
-//! a converged iterate satisfies the exact laws; the perturbed Jacobian bounds the step
-//! along the near-null directions of W (the split of the impulse among redundant
-//! contacts, which moves no velocity) and costs at most a linear rate in them.
+//! the active rows get ε added on the diagonal of the *Jacobian* only (a compliance
+//! ε·W_kk in velocity per unit impulse). F itself is not changed, so a converged iterate
+//! satisfies the exact laws; the perturbed Jacobian bounds the step along the near-null
+//! directions of W (the split of the impulse among redundant contacts, which moves no
+//! velocity) and costs at most a linear rate in them. ε adapts as the damping parameter
+//! of a Levenberg–Marquardt method does (Moré 1978; Nocedal & Wright, *Numerical
+//! Optimization*, §10.3), driven by the line search: each solve starts at
+//! [`REGULARISATION`]; a step shorter than [`SHORT_STEP`] raises ε tenfold, a full step
+//! lowers it tenfold (not below the start), and a line search that finds no descent
+//! raises it a hundredfold and recomputes the step from the same iterate, up to
+//! [`MAX_REGULARISATION`]. A short step means that the Newton step crosses kinks of F
+//! near the iterate, mostly along the near-null directions, where a larger ε shortens it.
 //!
 //! Globalisation: backtracking (Armijo) line search on the merit ½ Σ_k (W_kk F_k)², the
 //! step halved until the merit falls by the factor 1 − 2σα (σ = 10⁻⁴). When Newton stops
 //! without converging (the iteration cap [`MAX_ITERATIONS`], a singular factor, no
-//! descent, a non-finite value), it returns its best iterate (smallest residual), from
-//! which the fall-backs of [`super::solve`] continue.
+//! descent at the largest ε, a non-finite value), it returns its best iterate (smallest
+//! residual), from which the fall-backs of [`super::solve`] continue. A recomputed step
+//! counts as an iteration.
 //!
 //! The same method is used by Siconos (`fc2d_nsgs` / semismooth Newton solvers) and
 //! LMGC90; the data are the per-body dense blocks of W (`BodyDelassus::w`), summed into
@@ -59,9 +67,24 @@ use super::problem::Problem;
 /// Newton iterations of one solve before the fall-backs take over.
 pub const MAX_ITERATIONS: usize = 200;
 
-/// ε of the Jacobian regularisation on active rows (-): the diagonal of an active row,
-/// W_kk/W_kk = 1, becomes 1 + ε. See docs/decisions.md, "Semismooth Newton".
+/// Smallest ε of the Jacobian regularisation on active rows (-), where every solve starts:
+/// the diagonal of an active row, W_kk/W_kk = 1, becomes 1 + ε. See docs/decisions.md,
+/// "Semismooth Newton".
 pub const REGULARISATION: f64 = 1e-8;
+
+/// Largest ε of the adaptive regularisation (-): the diagonal of an active row doubled.
+pub const MAX_REGULARISATION: f64 = 1.0;
+
+/// Factor by which ε grows after a short step (α < [`SHORT_STEP`]) and shrinks after a
+/// full step (α = 1) (-).
+const ADAPT: f64 = 10.0;
+
+/// Factor by which ε grows when the line search finds no descent; the step is then
+/// recomputed from the same iterate (-).
+const ADAPT_NO_DESCENT: f64 = 100.0;
+
+/// Step length below which an accepted step counts as short (-).
+const SHORT_STEP: f64 = 1.0 / 64.0;
 
 /// Armijo constant σ of the line search (-).
 const ARMIJO: f64 = 1e-4;
@@ -78,8 +101,11 @@ const MIN_STEP: f64 = 1.0 / 1048576.0;
 pub struct Options {
     /// Newton iterations before it stops (the solve then falls back, see [`super::solve`]).
     pub max_iterations: usize,
-    /// ε of the Jacobian regularisation (-).
+    /// Smallest ε of the Jacobian regularisation, the one each solve starts with (-).
     pub regularisation: f64,
+    /// Largest ε of the adaptive regularisation (-); at or below `regularisation`, ε stays
+    /// fixed at `regularisation` (for comparisons).
+    pub max_regularisation: f64,
     /// Solve a symmetric reduced system by Cholesky (the default); `false`: by LU, as a
     /// system with sliding tangents (for comparisons).
     pub cholesky: bool,
@@ -93,6 +119,7 @@ impl Default for Options {
         Options {
             max_iterations: MAX_ITERATIONS,
             regularisation: REGULARISATION,
+            max_regularisation: MAX_REGULARISATION,
             cholesky: true,
             keep_analysis: true,
         }
@@ -586,10 +613,18 @@ impl Problem {
             let mut trial_r = vec![0.0; m];
             let mut dx = vec![0.0; m];
             let mut merits: Vec<f64> = Vec::with_capacity(opts.max_iterations);
+            // The adaptive ε (see the module docs) and its bounds.
+            let eps_min = opts.regularisation;
+            let eps_max = opts.max_regularisation.max(eps_min);
+            let mut eps = eps_min;
             for it in 1..=opts.max_iterations {
                 iterations = it;
                 self.rows(r, &cur, &mut rows);
-                if !self.step(&cur, &rows, opts, &mut ws, &mut dx)
+                let o = Options {
+                    regularisation: eps,
+                    ..*opts
+                };
+                if !self.step(&cur, &rows, &o, &mut ws, &mut dx)
                     || dx.iter().any(|x| !x.is_finite())
                 {
                     break 'newton Stop::SingularFactor;
@@ -603,18 +638,33 @@ impl Problem {
                     .take(NONMONOTONE)
                     .fold(0.0, |a: f64, &b| a.max(b));
                 let mut alpha = 1.0;
-                loop {
+                let descended = loop {
                     for ((t, x), d) in trial_r.iter_mut().zip(r.iter()).zip(&dx) {
                         *t = x + alpha * d;
                     }
                     self.eval(&trial_r, &mut trial);
                     if trial.merit <= reference - 2.0 * ARMIJO * alpha * cur.merit {
-                        break;
+                        break true;
                     }
                     alpha *= 0.5;
                     if alpha < MIN_STEP {
-                        break 'newton Stop::NoDescent;
+                        break false;
                     }
+                };
+                if !descended {
+                    // No descent along this step: a larger ε, a shorter step, from the
+                    // same iterate; at the largest ε, Newton stops.
+                    merits.pop();
+                    if eps < eps_max {
+                        eps = (eps * ADAPT_NO_DESCENT).min(eps_max);
+                        continue;
+                    }
+                    break 'newton Stop::NoDescent;
+                }
+                if alpha < SHORT_STEP {
+                    eps = (eps * ADAPT).min(eps_max);
+                } else if alpha == 1.0 {
+                    eps = (eps / ADAPT).max(eps_min);
                 }
                 std::mem::swap(r, &mut trial_r);
                 std::mem::swap(&mut cur, &mut trial);

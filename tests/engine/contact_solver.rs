@@ -669,6 +669,43 @@ fn long_steps_that_nlgs_cannot_solve_are_solved() {
     }
 }
 
+#[test]
+fn adaptive_regularisation_lets_newton_alone_solve_long_frictional_steps() {
+    // The six discs at 0.02 m/s and 1950× the explicit limit, with μ = 0.3 and
+    // frictionless: Newton alone (no fall-back) from each step's warm start, with the
+    // adaptive ε (the default) and with ε fixed at its smallest value. The adaptive ε
+    // must solve every problem, each to the exact laws (residual recomputed here); the
+    // fixed ε must fail on some, or the case does not show what the adaptation is for.
+    // Wherever both converge they agree as any two solutions do.
+    let fixed = newton::Options {
+        max_regularisation: newton::REGULARISATION,
+        ..Default::default()
+    };
+    let adaptive = newton::Options::default();
+    let mut fixed_failed = 0;
+    for mu in [0.0, 0.3] {
+        let mut s = compaction(6, 12.0, 0.02, mu, ContactSolver::Auto);
+        let tol = s.settings.contact.tolerance;
+        each_step_problem(&mut s, 20, |step, p, _, _| {
+            let what = format!("μ = {mu}, step {step}");
+            let (a, ra, oa) = newton_alone(p, &adaptive, tol);
+            assert!(ra.converged, "{what}, adaptive ε: {oa:?}");
+            let res = p.residual(&a, &what);
+            assert!(res <= tol * (1.0 + 1e-9), "{what}: {res:.3e}");
+            let (f, rf, _) = newton_alone(p, &fixed, tol);
+            if rf.converged {
+                assert_same_solution(p, &a, &f, tol, &format!("{what}, adaptive / fixed ε"));
+            } else {
+                fixed_failed += 1;
+            }
+        });
+    }
+    assert!(
+        fixed_failed > 0,
+        "the fixed ε solved every problem: the case tests nothing"
+    );
+}
+
 /// A grid problem of `nx` × `ny` bodies a metre apart (body i + nx·j at (i, j) m): two
 /// contacts with the right and two with the upper neighbour (their points halfway), two
 /// with the floor wall on the bottom row, and one between the first and the last body of
