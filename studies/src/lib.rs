@@ -1,9 +1,61 @@
 //! What the measurement programs share: the warm-up of a scene before it is timed, the
-//! lookup of one stage's time in a timed run (`Scene::timed_steps`), and the span of the
-//! values a log axis shows.
+//! lookup of one stage's time in a timed run (`Scene::timed_steps`), the span of the
+//! values a log axis shows, a numeric command-line option, and the slow compaction box of
+//! the contact-solver studies.
 
+use mpmcd::compaction_box::CompactionBox;
+use mpmcd::generate::{mean_diameter, PackingSpec};
+use mpmcd::material::{LinearElastic, Material};
 use mpmcd::pipeline::Stage;
+use mpmcd::settings::SolverSettings;
 use mpmcd::Scene;
+
+/// The value of the numeric option `name` in `args` (the argument after it), or `default`;
+/// panics with the option's name on a value that is not a number.
+pub fn numeric_arg(args: &[String], name: &str, default: f64) -> f64 {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name}: not a number: {v}"))
+        })
+        .unwrap_or(default)
+}
+
+/// The compaction box of `spec`'s packing as `compaction.rhai` builds it at 12 cells
+/// across the mean diameter ⟨d⟩: elastic discs (E = 10 MPa, ν = 0.45, ρ = 1000 kg/m³),
+/// the top wall at `speed` (m/s) with the script's default step (0.2 cells of wall travel
+/// per step, s), contacts every half cell below 1 m/s, and Coulomb friction `friction`
+/// (-) between the grains and on the walls. `settings` gives the other solver settings;
+/// its dt is replaced.
+pub fn slow_compaction(
+    spec: &PackingSpec,
+    speed: f64,
+    friction: f64,
+    settings: SolverSettings,
+) -> mpmcd::Result<Scene> {
+    let packing = spec.generate()?;
+    let cells = 12.0;
+    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
+    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
+    let mut settings = SolverSettings {
+        dt: 0.2 * cell / speed,
+        ..settings
+    };
+    if speed < 1.0 {
+        settings.contact.body_marker_spacing = 2;
+    }
+    let mut scene = CompactionBox::new(
+        &packing, spec.d_min, spec.d_max, cells, material, settings, speed,
+    )?
+    .scene;
+    scene.friction = friction;
+    for w in scene.walls.iter_mut() {
+        w.friction = friction;
+    }
+    Ok(scene)
+}
 
 /// Steps of compression before measuring, so that the contacts carry load.
 pub const WARM_UP_STEPS: usize = 20;

@@ -18,23 +18,11 @@
 
 use std::time::Instant;
 
-use mpmcd::compaction_box::CompactionBox;
 use mpmcd::contact::newton;
 use mpmcd::contact::problem::{self, Problem};
-use mpmcd::generate::{mean_diameter, PackingSpec};
-use mpmcd::material::{LinearElastic, Material};
+use mpmcd::generate::PackingSpec;
 use mpmcd::settings::SolverSettings;
-
-fn arg(args: &[String], name: &str, default: f64) -> f64 {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.parse()
-                .unwrap_or_else(|_| panic!("{name}: not a number: {v}"))
-        })
-        .unwrap_or(default)
-}
+use mpmcd_studies::{numeric_arg, slow_compaction};
 
 /// What one variant did over all problems.
 #[derive(Default)]
@@ -46,12 +34,12 @@ struct Totals {
 
 fn main() -> mpmcd::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let count = arg(&args, "--count", 30.0) as usize;
-    let seed = arg(&args, "--seed", 2.0) as u64;
-    let speed = arg(&args, "--speed", 0.02);
-    let friction = arg(&args, "--friction", 0.3);
-    let steps = arg(&args, "--steps", 60.0) as usize;
-    let cap = arg(&args, "--cap", 300.0) as usize;
+    let count = numeric_arg(&args, "--count", 30.0) as usize;
+    let seed = numeric_arg(&args, "--seed", 2.0) as u64;
+    let speed = numeric_arg(&args, "--speed", 0.02);
+    let friction = numeric_arg(&args, "--friction", 0.3);
+    let steps = numeric_arg(&args, "--steps", 60.0) as usize;
+    let cap = numeric_arg(&args, "--cap", 300.0) as usize;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -73,25 +61,7 @@ fn run(
         target_fraction: 0.9,
         ..Default::default()
     };
-    let packing = spec.generate()?;
-    let cells = 12.0;
-    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
-    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
-    let mut settings = SolverSettings {
-        dt: 0.2 * cell / speed,
-        ..Default::default()
-    };
-    if speed < 1.0 {
-        settings.contact.body_marker_spacing = 2;
-    }
-    let mut scene = CompactionBox::new(
-        &packing, spec.d_min, spec.d_max, cells, material, settings, speed,
-    )?
-    .scene;
-    scene.friction = friction;
-    for w in scene.walls.iter_mut() {
-        w.friction = friction;
-    }
+    let mut scene = slow_compaction(&spec, speed, friction, SolverSettings::default())?;
     let fixed = newton::Options {
         max_iterations: cap,
         max_regularisation: newton::REGULARISATION,

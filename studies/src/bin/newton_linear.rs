@@ -18,31 +18,19 @@
 
 use std::time::Instant;
 
-use mpmcd::compaction_box::CompactionBox;
 use mpmcd::contact::problem::{self, Problem};
 use mpmcd::contact::{newton, solve, ContactSettings, ContactSolver};
-use mpmcd::generate::{mean_diameter, PackingSpec};
-use mpmcd::material::{LinearElastic, Material};
+use mpmcd::generate::PackingSpec;
 use mpmcd::settings::SolverSettings;
-
-fn arg(args: &[String], name: &str, default: f64) -> f64 {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.parse()
-                .unwrap_or_else(|_| panic!("{name}: not a number: {v}"))
-        })
-        .unwrap_or(default)
-}
+use mpmcd_studies::{numeric_arg, slow_compaction};
 
 fn main() -> mpmcd::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let count = arg(&args, "--count", 30.0) as usize;
-    let speed = arg(&args, "--speed", 0.02);
-    let steps = arg(&args, "--steps", 20.0) as usize;
-    let skip = arg(&args, "--skip", 40.0) as usize;
-    let friction = arg(&args, "--friction", 0.0);
+    let count = numeric_arg(&args, "--count", 30.0) as usize;
+    let speed = numeric_arg(&args, "--speed", 0.02);
+    let steps = numeric_arg(&args, "--steps", 20.0) as usize;
+    let skip = numeric_arg(&args, "--skip", 40.0) as usize;
+    let friction = numeric_arg(&args, "--friction", 0.0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -55,26 +43,11 @@ fn run(count: usize, speed: f64, steps: usize, skip: usize, friction: f64) -> mp
         count,
         ..Default::default()
     };
-    let packing = spec.generate()?;
-    let cells = 12.0;
-    let cell = mean_diameter(spec.d_min, spec.d_max) / cells;
-    let material = Material::LinearElastic(LinearElastic::new(10e6, 0.45, 1000.0)?);
-    let mut settings = SolverSettings {
-        dt: 0.2 * cell / speed,
+    let settings = SolverSettings {
         flip: 1.0,
         ..Default::default()
     };
-    if speed < 1.0 {
-        settings.contact.body_marker_spacing = 2;
-    }
-    let mut scene = CompactionBox::new(
-        &packing, spec.d_min, spec.d_max, cells, material, settings, speed,
-    )?
-    .scene;
-    scene.friction = friction;
-    for w in scene.walls.iter_mut() {
-        w.friction = friction;
-    }
+    let mut scene = slow_compaction(&spec, speed, friction, settings)?;
     for _ in 0..skip {
         scene.step()?;
     }
